@@ -1,0 +1,264 @@
+"""SIMPLER's Google-robot controllers, ported to ManiSkill3's controller interface.
+
+SIMPLER drives the static Google robot with ``arm_pd_ee_delta_pose_align_interpolate_by_planner`` and
+``gripper_pd_joint_target_delta_pos_interpolate_by_planner`` (simpler-env/ManiSkill2_real2sim,
+``agents/configs/google_robot/defaults.py``). ManiSkill3 has neither: its end-effector controller reads the
+rotation as XYZ Euler angles, interpolates linearly, and has no ruckig planner, no delta-from-last-drive
+target, no target clipping and no small-action rule. The classes here reproduce SIMPLER's semantics:
+
+arm (6-D: dx, dy, dz in the robot-base frame, axis-angle rotation about the TCP in base-aligned axes)
+    target TCP pose = (R(rotvec) * sensed_rot, sensed_pos + dpos); pinocchio IK from the sensed qpos
+    (on failure the target is the current qpos); a ruckig trajectory from the previous plan's waypoint at
+    the end of the last control step (position and velocity; the sensed state on the first step) to the
+    IK solution, sampled at 1/sim_freq and followed as drive position targets over the substeps.
+gripper (1-D in [-1, 1], +1 closes)
+    target = last drive target + 1.31 * a, clipped to the joint limits +/- 0.01; a scaled action below
+    1e-3 keeps the previous target; a ruckig trajectory from the sensed state, followed with position and
+    velocity drive targets.
+
+The controllers work on the CPU simulation with one environment (as SIMPLER does) and use numpy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import sapien
+from gymnasium import spaces
+from mani_skill.agents.controllers.base_controller import BaseController, ControllerConfig
+from ruckig import InputParameter, Result, Ruckig, Trajectory
+
+
+# --------------------------------------------------------------------------------------------------
+# Pure helpers
+# --------------------------------------------------------------------------------------------------
+def rotvec_to_quat_wxyz(rotvec: np.ndarray) -> np.ndarray:
+    """Axis-angle vector -> unit quaternion (w, x, y, z)."""
+    rotvec = np.asarray(rotvec, dtype=np.float64)
+    angle = float(np.linalg.norm(rotvec))
+    if angle < 1e-12:
+        return np.array([1.0, 0.0, 0.0, 0.0])
+    axis = rotvec / angle
+    return np.concatenate([[np.cos(angle / 2)], np.sin(angle / 2) * axis])
+
+
+def ee_align_target(current: sapien.Pose, delta: np.ndarray) -> sapien.Pose:
+    """SIMPLER's ``ee_align`` frame: translate in base axes, rotate about the TCP origin in base-aligned axes."""
+    delta_pose = sapien.Pose(q=rotvec_to_quat_wxyz(delta[3:6]))
+    target = delta_pose * current
+    target.set_p(np.asarray(current.p, dtype=np.float64) + np.asarray(delta[:3], dtype=np.float64))
+    return target
+
+
+def plan_joint_path(start, target, start_vel, vlim, alim, jerklim, dt: float, n_samples: int):
+    """Time-optimal jerk-limited path (ruckig) from (start, start_vel, acc 0) to (target, vel 0, acc 0).
+
+    Returns (positions, velocities), each (n_samples + 1, dof), sampled at t = k * dt for k = 0..n_samples,
+    holding the final state after the trajectory ends (SIMPLER indexes the path with min(step, len - 1)).
+    """
+    start = np.asarray(start, dtype=np.float64)
+    dof = len(start)
+    inp = InputParameter(dof)
+    inp.current_position = start
+    inp.current_velocity = np.broadcast_to(np.asarray(start_vel, dtype=np.float64), (dof,)).copy()
+    inp.current_acceleration = np.zeros(dof)
+    inp.target_position = np.asarray(target, dtype=np.float64)
+    inp.target_velocity = np.zeros(dof)
+    inp.target_acceleration = np.zeros(dof)
+    inp.max_velocity = np.full(dof, vlim)
+    inp.min_velocity = np.full(dof, -vlim)
+    inp.max_acceleration = np.full(dof, alim)
+    inp.min_acceleration = np.full(dof, -alim)
+    inp.max_jerk = np.full(dof, jerklim)
+    trajectory = Trajectory(dof)
+    result = Ruckig(dof).calculate(inp, trajectory)
+    if result not in (Result.Working, Result.Finished):
+        # ruckig could not plan (e.g. an unreachable state): hold the start, as a failed plan does in SIMPLER
+        return np.repeat(start[None], n_samples + 1, 0), np.zeros((n_samples + 1, dof))
+    duration = trajectory.duration
+    positions = np.empty((n_samples + 1, dof))
+    velocities = np.empty((n_samples + 1, dof))
+    for k in range(n_samples + 1):
+        p, v, _ = trajectory.at_time(min(k * dt, duration))
+        positions[k], velocities[k] = p, v
+    return positions, velocities
+
+
+def _raw(articulation):
+    """The SAPIEN articulation behind a ManiSkill3 Articulation (single CPU env)."""
+    objs = articulation._objs
+    if len(objs) != 1:
+        raise RuntimeError("SIMPLER's controllers run on the CPU simulation with one environment")
+    return objs[0]
+
+
+# --------------------------------------------------------------------------------------------------
+# Joint-space trajectory follower shared by the arm and the gripper
+# --------------------------------------------------------------------------------------------------
+class _PlannedJointController(BaseController):
+    sets_target_qpos = True
+    sets_target_qvel = True
+    config: "_PlannedJointConfig"
+
+    def __init__(self, config, articulation, control_freq, sim_freq=None, scene=None):
+        super().__init__(config, articulation, control_freq, sim_freq=sim_freq, scene=scene)
+        self._px = _raw(articulation)
+        # raw SAPIEN joints carry a scene prefix in their names: go through ManiSkill's wrappers
+        self._px_joints = [joint._objs[0] for joint in self.joints]
+        self._qidx = self.active_joint_indices.cpu().numpy()
+        self._dt = 1.0 / (self._sim_steps * control_freq)
+
+    def set_drive_property(self):
+        n = len(self._px_joints)
+        stiffness = np.broadcast_to(self.config.stiffness, n)
+        damping = np.broadcast_to(self.config.damping, n)
+        force_limit = np.broadcast_to(self.config.force_limit, n)
+        for i, joint in enumerate(self._px_joints):
+            joint.set_drive_properties(float(stiffness[i]), float(damping[i]), float(force_limit[i]), "force")
+            joint.set_friction(float(self.config.friction))
+
+    @property
+    def sensed_qpos(self) -> np.ndarray:
+        return np.asarray(self._px.get_qpos(), dtype=np.float64)[self._qidx]
+
+    @property
+    def sensed_qvel(self) -> np.ndarray:
+        """Joint velocity over the last substep, (q_now - q_before) / dt.
+
+        PhysX 5's TGS solver reports joint velocities that include its position-correction bias: a finger
+        pressing on an object reads about -1 rad/s while it stands still, and a plan started from that
+        velocity opens the gripper. SAPIEN 2 (PhysX 4, which SIMPLER ran on) reported velocities consistent
+        with the motion; the finite difference recovers that. Before the first substep: the reported qvel.
+        """
+        if self._qpos_before_substep is None:
+            return np.asarray(self._px.get_qvel(), dtype=np.float64)[self._qidx]
+        return (self.sensed_qpos - self._qpos_before_substep) / self._dt
+
+    def reset(self):
+        qpos = self.sensed_qpos
+        self._step = 0
+        self._target_qpos = qpos.copy()
+        self._last_drive_targets = qpos.copy()
+        self._path = None
+        self._path_vel = None
+        self._qpos_before_substep = None
+        self._apply(qpos, np.zeros_like(qpos) if self.config.set_target_velocity else None)
+
+    def _apply(self, qpos, qvel=None):
+        self._last_drive_targets = np.asarray(qpos, dtype=np.float64)
+        for i, joint in enumerate(self._px_joints):
+            joint.set_drive_target(float(qpos[i]))
+            if qvel is not None:
+                joint.set_drive_velocity_target(float(qvel[i]))
+
+    def _plan(self, plan_from_last_path: bool):
+        cfg = self.config
+        if plan_from_last_path and self._path is not None:
+            end = min(self._sim_steps, len(self._path) - 1)
+            init_qpos, init_qvel = self._path[end], self._path_vel[end]
+        else:
+            init_qpos = self.sensed_qpos
+            init_qvel = np.clip(self.sensed_qvel, -cfg.vlim, cfg.vlim)
+        self._path, self._path_vel = plan_joint_path(
+            init_qpos, self._target_qpos, init_qvel, cfg.vlim, cfg.alim, cfg.jerklim, self._dt, self._sim_steps
+        )
+        self._step = 0
+
+    def before_simulation_step(self):
+        self._qpos_before_substep = self.sensed_qpos
+        if self._path is None:
+            return
+        self._step += 1
+        k = min(self._step, len(self._path) - 1)
+        self._apply(self._path[k], self._path_vel[k] if self.config.set_target_velocity else None)
+
+    def get_state(self) -> dict:
+        return {}
+
+
+@dataclass
+class _PlannedJointConfig(ControllerConfig):
+    stiffness: list = field(default_factory=list)
+    damping: list = field(default_factory=list)
+    force_limit: list = field(default_factory=list)
+    friction: float = 0.0
+    vlim: float = 1.5
+    alim: float = 2.0
+    jerklim: float = 50.0
+    set_target_velocity: bool = False
+
+
+# --------------------------------------------------------------------------------------------------
+# Arm
+# --------------------------------------------------------------------------------------------------
+class EEDeltaPoseAlignPlannerController(_PlannedJointController):
+    """``arm_pd_ee_delta_pose_align_interpolate_by_planner``: 6-D delta TCP pose, raw metres and radians."""
+
+    config: "EEDeltaPoseAlignPlannerConfig"
+
+    def __init__(self, config, articulation, control_freq, sim_freq=None, scene=None):
+        super().__init__(config, articulation, control_freq, sim_freq=sim_freq, scene=scene)
+        self._pinocchio = self._px.create_pinocchio_model()
+        self._ee_link = articulation.links_map[config.ee_link]._objs[0]
+        self._ee_index = self._px.get_links().index(self._ee_link)
+        self._qmask = np.zeros(self._px.dof, dtype=bool)
+        self._qmask[self._qidx] = True
+
+    def _initialize_action_space(self):
+        # normalize_action=False in SIMPLER: the bounds only describe the space, actions are not clipped
+        low = np.array([-1.0] * 3 + [-np.pi / 2] * 3, dtype=np.float32)
+        self.single_action_space = spaces.Box(low, -low, dtype=np.float32)
+
+    def ee_pose_at_base(self) -> sapien.Pose:
+        return self._px.get_root_pose().inv() * self._ee_link.entity_pose
+
+    def set_action(self, action):
+        delta = np.asarray(action, dtype=np.float64).reshape(-1)[:6]
+        target_pose = ee_align_target(self.ee_pose_at_base(), delta)
+        full_qpos = np.asarray(self._px.get_qpos(), dtype=np.float64)
+        qpos, success, _ = self._pinocchio.compute_inverse_kinematics(
+            self._ee_index, target_pose, initial_qpos=full_qpos, active_qmask=self._qmask, max_iterations=100
+        )
+        self._target_qpos = np.asarray(qpos, dtype=np.float64)[self._qidx] if success else self.sensed_qpos
+        self.last_ik_success = bool(success)
+        # use_target=False: plan from the last plan's terminal waypoint (the sensed state on the first step)
+        self._plan(plan_from_last_path=True)
+
+
+@dataclass
+class EEDeltaPoseAlignPlannerConfig(_PlannedJointConfig):
+    ee_link: str = "link_gripper_tcp"
+    controller_cls = EEDeltaPoseAlignPlannerController
+
+
+# --------------------------------------------------------------------------------------------------
+# Gripper
+# --------------------------------------------------------------------------------------------------
+class GripperDeltaTargetPlannerController(_PlannedJointController):
+    """``gripper_pd_joint_target_delta_pos_interpolate_by_planner``: one action drives both fingers."""
+
+    config: "GripperDeltaTargetPlannerConfig"
+
+    def _initialize_action_space(self):
+        self.single_action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+
+    def set_action(self, action):
+        a = float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], -1.0, 1.0))
+        delta = self.config.scale * a  # normalize_action: [-1, 1] -> [-1.31, 1.31]
+        previous_target = self._target_qpos
+        target = self._last_drive_targets + delta  # delta_target_from_last_drive_target
+        limits = np.asarray(self._px.get_qlimits(), dtype=np.float64)[self._qidx]
+        target = np.clip(target, limits[:, 0] - self.config.clip_margin, limits[:, 1] + self.config.clip_margin)
+        if abs(delta) < self.config.small_action:  # small_action_repeat_last_target
+            target = previous_target.copy()
+        self._target_qpos = target
+        self._plan(plan_from_last_path=False)  # use_target=True: plan from the sensed state
+
+
+@dataclass
+class GripperDeltaTargetPlannerConfig(_PlannedJointConfig):
+    scale: float = 1.31
+    clip_margin: float = 0.01
+    small_action: float = 1e-3
+    controller_cls = GripperDeltaTargetPlannerController

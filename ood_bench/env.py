@@ -1,0 +1,275 @@
+"""The pick environment: SIMPLER's Google-robot pick-coke-can visual-matching scene on ManiSkill3.
+
+One class serves every target in the catalogue. An episode is given by an ``EpisodeSpec`` (target, its
+xy and orientation, robot texture variant, distractors with poses, seed): the objects are dropped from
+0.5 m above the table and settled exactly as SIMPLER does, then the robot is placed, and the first
+observation is rendered with no further simulation step. The observation's overhead image is
+green-screened with SIMPLER's real photo: robot and objects stay rendered, table and floor are replaced.
+
+Reset options: ``{"episode": EpisodeSpec | dict}``, or partial overrides of the env's defaults:
+``{"obj_init_xy": (x, y), "robot_texture": str, "orientation": str}``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import sapien
+import sapien.physx as physx
+import torch
+from mani_skill.envs.sapien_env import BaseEnv
+from mani_skill.utils.structs.types import DefaultMaterialsConfig, SceneConfig, SimConfig
+
+from . import objects, scene
+from .episode import (COKE_CAN_ORIENTATIONS, IDENTITY_QUAT, SIMPLER_DROP_HEIGHT, SIMPLER_XY_RANGE, EpisodeSpec,
+                      PlacedObject)
+from .metrics import PickProgress, is_grasped
+from .robot import BASE_POSE, CAMERA_SIZE, CAMERA_UID, CONTROL_MODE, FINGER_LINKS, PARKED_POSE, agent_for_texture
+
+SIM_FREQ = 513
+CONTROL_FREQ = 3
+MAX_EPISODE_STEPS = 80
+SETTLE_SECONDS = (0.5, 0.5)  # locked, then free
+EXTRA_SETTLE_SECONDS = 1.5  # if the target still moves
+STILL_LINEAR, STILL_ANGULAR = 1e-3, 1e-2
+TARGET_LOCK = [False, False, False, True, True, False]  # x, y, z, rx, ry, rz: no tipping while it falls
+DISTRACTOR_LOCK = [True, True, False, True, True, False]  # distractors fall straight down
+
+
+def _sapien_pose(p, q=IDENTITY_QUAT) -> sapien.Pose:
+    return sapien.Pose(p=[float(v) for v in p], q=[float(v) for v in q])
+
+
+def _pose7(pose: sapien.Pose) -> np.ndarray:
+    return np.concatenate([pose.p, pose.q]).astype(np.float32)
+
+
+class PickEnv(BaseEnv):
+    """Google robot picks one object (optionally among distractors) in SIMPLER's visual-matching scene."""
+
+    SUPPORTED_OBS_MODES = ["rgb+segmentation", "state_dict", "none"]
+    SUPPORTED_REWARD_MODES = ["sparse", "none"]
+
+    def __init__(self, *args, target: str = "coke_can", orientation: str = "", obj_init_xy=(-0.235, 0.20),
+                 robot_texture: str = "none", distractors=(), episode=None, overlay: bool = True, **kwargs):
+        if episode is None:
+            quat = COKE_CAN_ORIENTATIONS.get(orientation, IDENTITY_QUAT)
+            episode = EpisodeSpec(target=PlacedObject(target, tuple(obj_init_xy), quat), robot_texture=robot_texture,
+                                  orientation=orientation,
+                                  distractors=tuple(d if isinstance(d, PlacedObject) else PlacedObject.from_dict(d)
+                                                    for d in distractors))
+        self._default_episode = episode if isinstance(episode, EpisodeSpec) else EpisodeSpec.from_dict(episode)
+        self._validate(self._default_episode)
+        self._episode = self._default_episode
+        self._built_for = None  # (texture, object ids) the current scene was built for
+        self._overlay_enabled = overlay
+        self._overlay = None
+        self._keep_ids = None
+        self.progress = PickProgress()
+        self._last_eval = None
+        kwargs.setdefault("obs_mode", "rgb+segmentation")
+        kwargs.setdefault("control_mode", CONTROL_MODE)
+        kwargs.setdefault("sim_backend", "physx_cpu")
+        if not torch.cuda.is_available():
+            kwargs.setdefault("render_backend", "cpu")
+        kwargs["robot_uids"] = agent_for_texture(self._episode.robot_texture)
+        super().__init__(*args, **kwargs)
+
+    # ------------------------------------------------------------------ configuration
+    @property
+    def _default_sim_config(self):
+        return SimConfig(
+            sim_freq=SIM_FREQ, control_freq=CONTROL_FREQ,
+            scene_config=SceneConfig(solver_position_iterations=25, solver_velocity_iterations=1, enable_pcm=False,
+                                     contact_offset=0.02, enable_tgs=True),
+            default_materials_config=DefaultMaterialsConfig(static_friction=1.0, dynamic_friction=1.0, restitution=0.0),
+        )
+
+    @property
+    def _default_human_render_camera_configs(self):
+        return []  # the overhead camera is what a person and a policy look at
+
+    @staticmethod
+    def _validate(spec: EpisodeSpec):
+        for object_id in spec.object_ids:
+            objects.get(object_id)
+        agent_for_texture(spec.robot_texture)
+
+    # ------------------------------------------------------------------ reset
+    def episode_from_options(self, options: dict, seed=None) -> EpisodeSpec:
+        if options.get("episode") is not None:
+            spec = options["episode"]
+            spec = spec if isinstance(spec, EpisodeSpec) else EpisodeSpec.from_dict(spec)
+        else:
+            base = self._default_episode
+            target = base.target
+            if "orientation" in options:
+                target = PlacedObject(target.object_id, target.xy, COKE_CAN_ORIENTATIONS[options["orientation"]])
+            if options.get("obj_init_xy") is not None:
+                target = PlacedObject(target.object_id, tuple(float(v) for v in options["obj_init_xy"]), target.quat)
+            elif options.get("random_xy"):
+                rng = np.random.default_rng(seed)
+                target = PlacedObject(target.object_id, tuple(float(rng.uniform(*r)) for r in SIMPLER_XY_RANGE), target.quat)
+            spec = EpisodeSpec(target=target, robot_texture=options.get("robot_texture", base.robot_texture),
+                               orientation=options.get("orientation", base.orientation), distractors=base.distractors,
+                               seed=base.seed if seed is None else int(np.ravel([seed])[0]))
+        self._validate(spec)
+        return spec
+
+    def reset(self, seed=None, options=None):
+        options = dict(options or {})
+        spec = self.episode_from_options(options, seed)
+        self._episode = spec
+        wanted = (spec.robot_texture, spec.object_ids)
+        if wanted != self._built_for:
+            options["reconfigure"] = True
+            self.robot_uids = agent_for_texture(spec.robot_texture)
+        return super().reset(seed=spec.seed if seed is None else seed, options=options)
+
+    def _load_agent(self, options: dict):
+        super()._load_agent(options, PARKED_POSE)
+
+    def _load_scene(self, options: dict):
+        self.table, self.ground = scene.build_table_and_ground(self.scene)
+        phys = objects.physics()
+        self.target = None
+        self.distractor_actors = []
+        self.object_half_extents = {}
+        for i, placed in enumerate((self._episode.target,) + self._episode.distractors):
+            name = placed.object_id if i == 0 else f"distractor_{i}_{placed.object_id}"
+            actor, files = objects.build_actor(self.scene, objects.get(placed.object_id), name,
+                                               initial_xyz=(-5.0 - i, 5.0, 0.5))
+            body = actor._bodies[0]
+            body.set_linear_damping(phys["linear_damping"])
+            body.set_angular_damping(phys["angular_damping"])
+            self.object_half_extents[name] = np.asarray(files["half_extents"], dtype=np.float32)
+            if i == 0:
+                self.target = actor
+            else:
+                self.distractor_actors.append(actor)
+        self._built_for = (self._episode.robot_texture, self._episode.object_ids)
+
+    def _load_lighting(self, options: dict):
+        scene.add_lighting(self.scene)
+
+    def _after_reconfigure(self, options):
+        keep = [link.per_scene_id for link in self.agent.robot.get_links()]
+        keep += [actor.per_scene_id for actor in [self.target] + self.distractor_actors]
+        self._keep_ids = torch.unique(torch.cat([torch.as_tensor(k).reshape(-1) for k in keep])).cpu().numpy()
+        if self._overlay_enabled and self._overlay is None:
+            self._overlay = scene.load_overlay(*CAMERA_SIZE)
+        self._target_body = self.target._bodies[0]
+        self._finger_bodies = {side: tuple(self.agent.px_links[n] for n in names) for side, names in FINGER_LINKS.items()}
+        self._robot_bodies = set(id(link) for link in self.agent.px.get_links())
+
+    def _settle(self, seconds: float):
+        for _ in range(int(SIM_FREQ * seconds)):
+            self.scene.px.step()
+
+    def _initialize_episode(self, env_idx, options: dict):
+        spec = self._episode
+        self.agent.px.set_root_pose(PARKED_POSE)
+        placed = [(self.target, spec.target, TARGET_LOCK)]
+        placed += [(a, p, DISTRACTOR_LOCK) for a, p in zip(self.distractor_actors, spec.distractors)]
+        drop_z = scene.TABLE_TOP_Z + SIMPLER_DROP_HEIGHT
+        bodies = []
+        for actor, p, lock in placed:
+            body = actor._bodies[0]
+            body.entity.set_pose(_sapien_pose([p.xy[0], p.xy[1], drop_z], p.quat))
+            body.set_linear_velocity(np.zeros(3))
+            body.set_angular_velocity(np.zeros(3))
+            body.set_locked_motion_axes(lock)
+            bodies.append(body)
+        self._settle(SETTLE_SECONDS[0])
+        for body in bodies:
+            body.set_locked_motion_axes([False] * 6)
+            body.entity.set_pose(body.entity.pose)  # wake the body, as SIMPLER does
+            body.set_linear_velocity(np.zeros(3))
+            body.set_angular_velocity(np.zeros(3))
+        self._settle(SETTLE_SECONDS[1])
+        target = self._target_body
+        if np.linalg.norm(target.linear_velocity) > STILL_LINEAR or np.linalg.norm(target.angular_velocity) > STILL_ANGULAR:
+            self._settle(EXTRA_SETTLE_SECONDS)
+        self.target_height_after_settle = float(target.entity.pose.p[2])
+        self.settled_poses = {actor.name: _pose7(actor._bodies[0].entity.pose) for actor, _, _ in placed}
+        self.agent.place(BASE_POSE)
+        self.progress = PickProgress()
+        self._last_eval = self.progress.initial_info()
+
+    # ------------------------------------------------------------------ evaluation
+    def contact_state(self):
+        """(impulses on each finger link from the target, target touches something other than the robot)."""
+        impulses = {side: [np.zeros(3), np.zeros(3)] for side in FINGER_LINKS}
+        finger_index = {id(b): (side, k) for side, pair in self._finger_bodies.items() for k, b in enumerate(pair)}
+        touching_other = False
+        target = self._target_body
+        for contact in self.scene.px.get_contacts():
+            b0, b1 = contact.bodies
+            if b0 is not target and b1 is not target:
+                continue
+            other, sign = (b1, -1.0) if b0 is target else (b0, 1.0)  # impulse on `other` (SIMPLER's convention)
+            total = np.sum([pt.impulse for pt in contact.points], axis=0) if contact.points else np.zeros(3)
+            key = finger_index.get(id(other))
+            if key is not None:
+                impulses[key[0]][key[1]] = impulses[key[0]][key[1]] + sign * total
+            elif id(other) not in self._robot_bodies and np.linalg.norm(total) > 1e-6:
+                touching_other = True
+        return impulses, touching_other
+
+    def open_directions(self):
+        return {side: tuple(pair_link.entity_pose.to_transformation_matrix()[:3, 1] for pair_link in pair)
+                for side, pair in self._finger_bodies.items()}
+
+    def _after_control_step(self):
+        impulses, touching_other = self.contact_state()
+        grasped = is_grasped(impulses, self.open_directions())
+        height = float(self._target_body.entity.pose.p[2]) - self.target_height_after_settle
+        self._last_eval = self.progress.update(grasped, touching_other, height)
+
+    def evaluate(self) -> dict:
+        if self._last_eval is None:
+            return {}
+        out = {k: torch.tensor([v]) for k, v in self._last_eval.items() if k != "episode_stats"}
+        out["episode_stats"] = {k: torch.tensor([v]) for k, v in self._last_eval["episode_stats"].items()}
+        return out
+
+    def compute_sparse_reward(self, obs, action, info):
+        return info["success"].float()
+
+    # ------------------------------------------------------------------ observation
+    def privileged_state(self) -> dict:
+        """Simulator state for the scripted policy and for tests (numpy, robot-base frame where noted)."""
+        base = self.agent.base_pose()
+        target_pose = self._target_body.entity.pose
+        return dict(
+            tcp_pose_at_base=_pose7(self.agent.tcp_pose_at_base()),
+            target_pose_at_base=_pose7(base.inv() * target_pose),
+            target_pose=_pose7(target_pose),
+            target_half_extents=self.object_half_extents[self.target.name],
+            target_height_after_settle=np.float32(self.target_height_after_settle),
+            finger_qpos=self.agent.finger_qpos().astype(np.float32),
+            base_pose=_pose7(base),
+        )
+
+    def _get_obs_extra(self, info: dict):
+        return {k: torch.as_tensor(np.asarray(v)).reshape(1, -1) for k, v in self.privileged_state().items()}
+
+    def _get_obs_sensor_data(self, apply_texture_transforms: bool = True) -> dict:
+        obs = super()._get_obs_sensor_data(apply_texture_transforms)
+        if self._overlay is not None and CAMERA_UID in obs and "segmentation" in obs[CAMERA_UID]:
+            cam = obs[CAMERA_UID]
+            rgb = scene.green_screen(cam["rgb"].cpu().numpy(), cam["segmentation"][..., 0].cpu().numpy(),
+                                     self._keep_ids, self._overlay)
+            cam["rgb"] = torch.from_numpy(rgb)
+        return obs
+
+    # ------------------------------------------------------------------ conveniences
+    @property
+    def episode(self) -> EpisodeSpec:
+        return self._episode
+
+    def get_language_instruction(self) -> str:
+        return objects.prompt_for(self._episode.target.object_id)
+
+    def overhead_rgb(self, obs) -> np.ndarray:
+        """The policy's image from an observation: uint8 (512, 640, 3)."""
+        return obs["sensor_data"][CAMERA_UID]["rgb"][0].cpu().numpy()

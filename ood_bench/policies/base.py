@@ -1,0 +1,168 @@
+"""The policy protocol every adapter implements, and the errors policies raise.
+
+A policy turns one observation into one 7-D action for the Google-robot env:
+
+    [world_vector (3, metres), rot_axangle (3, rotation vector in radians), gripper (1, in [-1, 1], +1 closes)]
+
+as a float64 array of shape (7,). The runner calls ``reset(instruction)`` at the start of every
+episode, then ``act(observation)`` once per control step, and stops early when
+``should_terminate()`` turns true (only RT-1 predicts termination).
+
+The observation the runner passes is a dict:
+
+    {"rgb": uint8 array (512, 640, 3), overhead camera after the green screen,
+     "instruction": str,
+     "step": int, 0 at the first step of the episode,
+     "state": dict of privileged simulator state (only the scripted policy reads it)}
+
+This module imports numpy only, so that ``import ood_bench.policies`` works in a policy-only
+environment.
+"""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+ACTION_SHAPE = (7,)
+
+
+class PolicyError(RuntimeError):
+    """Any failure of a policy: bad configuration, bad observation, failed inference."""
+
+
+class UnknownPolicy(PolicyError, KeyError):
+    """The name matches no ``policies/<name>.yaml`` file (also a KeyError, as a lookup failure)."""
+
+    def __str__(self) -> str:  # KeyError would print the repr of its argument
+        return str(self.args[0]) if self.args else ""
+
+
+class PolicyUnavailable(PolicyError):
+    """The policy cannot be built here: an optional extra or its weights are missing.
+
+    The message is one line that names the fix.
+    """
+
+
+class PolicyConnectionError(PolicyError):
+    """A remote policy could not be reached, or its connection dropped."""
+
+
+class PolicyTimeout(PolicyError):
+    """A remote policy did not answer in time."""
+
+
+def one_line(text: object) -> str:
+    """Collapse an error text to one line, for messages built from foreign exceptions."""
+    return " ".join(str(text).split())
+
+
+class Policy(abc.ABC):
+    """Base class of every policy.
+
+    Subclasses are constructed as ``cls(config)``, with ``config`` the dict read from
+    ``policies/<name>.yaml`` (overrides applied), and implement ``reset`` and ``act``.
+    """
+
+    def __init__(self, config: Mapping[str, Any] | None = None) -> None:
+        self.config: dict[str, Any] = dict(config or {})
+        self._instruction: str | None = None
+
+    @abc.abstractmethod
+    def reset(self, instruction: str) -> None:
+        """Start a new episode with this language instruction; clears all per-episode state."""
+
+    @abc.abstractmethod
+    def act(self, observation: Mapping[str, Any]) -> np.ndarray:
+        """Return the action for this observation: float64, shape (7,)."""
+
+    def should_terminate(self) -> bool:
+        """True when the policy asked to end the episode with its last action."""
+        return False
+
+    def act_batch(self, observations: Sequence[Mapping[str, Any]]) -> np.ndarray:
+        """Actions for several observations, shape (N, 7).
+
+        Same result as calling ``act`` on each observation in order, with this policy's state
+        carried from one to the next. Learned policies keep per-episode state (gripper, history),
+        so one instance serves one episode at a time; a subclass may override this with a real
+        batched forward pass that keeps those semantics.
+        """
+        if not observations:
+            return np.zeros((0,) + ACTION_SHAPE, dtype=np.float64)
+        return np.stack([self.act(observation) for observation in observations])
+
+    def fork(self) -> Policy:
+        """A policy built from the same config with fresh episode state.
+
+        The default builds a new instance (loading the model again). Adapters whose model is
+        heavy override this to share the loaded model between forks; the remote server gives
+        each connection its own fork.
+        """
+        return type(self)(self.config)
+
+    def close(self) -> None:
+        """Release what the policy holds (models, connections). Safe to call twice."""
+
+    def describe(self) -> dict[str, Any]:
+        """A JSON-friendly snapshot of what this policy is, for the episode records."""
+        cls = type(self)
+        config = getattr(self, "config", {})
+        return {
+            "name": config.get("name", cls.__name__),
+            "display_name": config.get("display_name"),
+            "adapter": config.get("adapter"),
+            "class": f"{cls.__module__}:{cls.__qualname__}",
+            "checkpoint": config.get("checkpoint"),
+            "config": _jsonable(config),
+        }
+
+    def __enter__(self) -> Policy:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+    # Helpers for subclasses ------------------------------------------------------------------
+
+    def _follow_instruction(self, observation: Mapping[str, Any]) -> str:
+        """Reset if the observation carries a new instruction (as SimplerEnv's wrappers do).
+
+        Returns the instruction of the current episode; raises if there is none.
+        """
+        instruction = observation.get("instruction")
+        if instruction is not None and instruction != getattr(self, "_instruction", None):
+            self.reset(str(instruction))
+        current = getattr(self, "_instruction", None)
+        if current is None:
+            raise PolicyError("reset(instruction) must be called before act()")
+        return current
+
+
+def observation_rgb(observation: Mapping[str, Any]) -> np.ndarray:
+    """The observation's camera image, checked to be a uint8 (H, W, 3) array."""
+    try:
+        rgb = observation["rgb"]
+    except KeyError:
+        raise PolicyError("observation has no 'rgb' image") from None
+    rgb = np.asarray(rgb)
+    if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
+        raise PolicyError(f"observation 'rgb' must be uint8 (H, W, 3), got {rgb.dtype} {rgb.shape}")
+    return rgb
+
+
+def _jsonable(value: Any) -> Any:
+    """Tuples to lists, numpy scalars and arrays to Python values, recursively."""
+    if isinstance(value, Mapping):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value

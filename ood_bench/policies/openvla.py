@@ -1,0 +1,237 @@
+"""OpenVLA-family adapter (OpenVLA-7B, OpenVLA-fractal and the four ReVLA checkpoints).
+
+Mirrors SimplerEnv's ``OpenVLAInference`` for the Google robot: resize to 224x224 with
+INTER_AREA, hand ``processor(prompt, image)`` to ``predict_action(..., unnorm_key=...,
+do_sample=False)`` (which unnormalises with BOUNDS_Q99 inside the model code), turn the Euler
+rotation into a rotation vector and the gripper "open" value into SimplerEnv's relative sticky
+gripper command. The checkpoints differ only in config (``policies/*.yaml``).
+
+torch, transformers and Pillow are imported in the constructor, not at module import.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from . import conversions
+from .base import Policy, PolicyError, PolicyUnavailable, observation_rgb, one_line
+from .checkpoints import local_checkpoint, looks_like_path
+from .extras import require
+from .settings import (
+    as_size,
+    check_choice,
+    check_number,
+    check_positive_int,
+    check_text,
+    set_frozen,
+    settings_from_config,
+)
+
+DTYPES = ("auto", "bfloat16", "float16", "float32")
+ATTN_IMPLEMENTATIONS = ("auto", "flash_attention_2", "sdpa", "eager")
+
+
+@dataclass(frozen=True)
+class OpenVLASettings:
+    checkpoint: str
+    unnorm_key: str
+    prompt_format: str = "raw"
+    image_size: tuple[int, int] = (224, 224)
+    resize: str = "area"
+    gripper: str = "sticky_relative"
+    sticky_repeat: int = 15
+    history: int = 1
+    ensemble: int = 1
+    action_scale: float = 1.0
+    dtype: str = "bfloat16"
+    device: str = "auto"
+    attn_implementation: str = "auto"
+
+    def __post_init__(self) -> None:
+        check_text("checkpoint", self.checkpoint)
+        check_text("unnorm_key", self.unnorm_key)
+        check_choice("prompt_format", self.prompt_format, conversions.PROMPT_FORMATS)
+        set_frozen(self, "image_size", as_size("image_size", self.image_size))
+        check_choice("resize", self.resize, ("area",))
+        check_choice("gripper", self.gripper, ("sticky_relative",))
+        check_positive_int("sticky_repeat", self.sticky_repeat)
+        check_choice("history", self.history, (1,))  # OpenVLA sees one frame
+        check_choice("ensemble", self.ensemble, (1,))  # and predicts one action
+        check_number("action_scale", self.action_scale)
+        check_choice("dtype", self.dtype, DTYPES)
+        check_text("device", self.device)
+        check_choice("attn_implementation", self.attn_implementation, ATTN_IMPLEMENTATIONS)
+
+
+class OpenVLAPolicy(Policy):
+    """An OpenVLA-architecture checkpoint loaded with Hugging Face ``trust_remote_code``."""
+
+    settings_class = OpenVLASettings
+    label = "OpenVLA"
+    extra = "openvla"
+
+    def __init__(self, config: Mapping[str, Any]) -> None:
+        super().__init__(config)
+        self.settings = settings_from_config(OpenVLASettings, self.config)
+        self._torch = require("torch", policy=self.label, extra=self.extra)
+        transformers = require("transformers", policy=self.label, extra=self.extra)
+        self._pil_image = require("PIL.Image", policy=self.label, extra=self.extra)
+
+        self.device = _resolve_device(self._torch, self.settings.device)
+        self.dtype = _resolve_dtype(self._torch, self.settings.dtype, self.device)
+        self.attn_implementation = _resolve_attn(self.settings.attn_implementation, self.device)
+        self.source = self._checkpoint_source()
+        self.processor, self.model = self._load(transformers)
+        self._check_unnorm_key()
+        self._gripper = conversions.StickyGripper(self.settings.sticky_repeat)
+
+    # Loading ---------------------------------------------------------------------------------
+
+    def _checkpoint_source(self) -> str:
+        checkpoint = self.settings.checkpoint
+        path = local_checkpoint(checkpoint)
+        if path is not None:
+            return str(path)
+        if looks_like_path(checkpoint):
+            raise PolicyUnavailable(
+                f"{self.label} checkpoint directory {checkpoint!r} does not exist: pass --checkpoint PATH_OR_HUB_ID"
+            )
+        return checkpoint  # a Hugging Face id: from the local HF cache, or downloaded
+
+    def _load(self, transformers: Any) -> tuple[Any, Any]:
+        # OpenVLA's remote code is written for transformers 4.40.1, where the auto class is
+        # AutoModelForVision2Seq and the dtype keyword torch_dtype; transformers 5 renamed them
+        # to AutoModelForImageTextToText and dtype.
+        legacy = hasattr(transformers, "AutoModelForVision2Seq")
+        auto_model = transformers.AutoModelForVision2Seq if legacy else transformers.AutoModelForImageTextToText
+        dtype_keyword = "torch_dtype" if legacy else "dtype"
+        try:
+            processor = transformers.AutoProcessor.from_pretrained(self.source, trust_remote_code=True)
+            model = auto_model.from_pretrained(
+                self.source,
+                trust_remote_code=True,
+                attn_implementation=self.attn_implementation,
+                low_cpu_mem_usage=True,
+                **{dtype_keyword: self.dtype},
+            ).to(self.device)
+        except (OSError, ValueError, ImportError, KeyError) as exc:
+            hint = "" if legacy else f" (OpenVLA's own code needs transformers==4.40.1, not {transformers.__version__})"
+            raise PolicyUnavailable(
+                f"cannot load {self.label} checkpoint {self.settings.checkpoint!r} "
+                f"({type(exc).__name__}: {one_line(exc)[:300]}): download it with "
+                f"`huggingface-cli download {self.settings.checkpoint}` or pass --checkpoint PATH{hint}"
+            ) from exc
+        model.eval()
+        return processor, model
+
+    def _check_unnorm_key(self) -> None:
+        norm_stats = getattr(self.model, "norm_stats", None)
+        if isinstance(norm_stats, Mapping) and self.settings.unnorm_key not in norm_stats:
+            raise PolicyError(
+                f"unnorm_key {self.settings.unnorm_key!r} is not in the checkpoint's norm_stats "
+                f"(available: {', '.join(sorted(norm_stats))})"
+            )
+
+    def fork(self) -> OpenVLAPolicy:
+        """A policy sharing this one's model and processor, with its own gripper state."""
+        twin = object.__new__(type(self))
+        twin.__dict__.update(self.__dict__)
+        twin._gripper = conversions.StickyGripper(self.settings.sticky_repeat)
+        twin._instruction = None
+        return twin
+
+    # Protocol --------------------------------------------------------------------------------
+
+    def reset(self, instruction: str) -> None:
+        self._instruction = instruction
+        self._gripper.reset()
+
+    def prompt(self, instruction: str) -> str:
+        return conversions.format_prompt(instruction, self.settings.prompt_format)
+
+    def predict_raw(self, rgb: np.ndarray, instruction: str) -> np.ndarray:
+        """The model's unnormalised 7-D output: [xyz, roll pitch yaw, open gripper in [0, 1]]."""
+        image = self._pil_image.fromarray(conversions.resize_area(rgb, self.settings.image_size))
+        with self._torch.inference_mode():
+            inputs = self.processor(self.prompt(instruction), image).to(self.device, dtype=self.dtype)
+            raw = self.model.predict_action(**inputs, unnorm_key=self.settings.unnorm_key, do_sample=False)
+        raw = np.asarray(raw, dtype=np.float64).reshape(-1)
+        if raw.shape != (7,):
+            raise PolicyError(f"{self.label} predicted {raw.shape[0]} action values, expected 7")
+        return raw
+
+    def act(self, observation: Mapping[str, Any]) -> np.ndarray:
+        instruction = self._follow_instruction(observation)
+        raw = self.predict_raw(observation_rgb(observation), instruction)
+        scale = self.settings.action_scale
+        return conversions.assemble_action(
+            raw[:3] * scale,
+            conversions.euler_xyz_to_axis_angle(*raw[3:6]) * scale,
+            self._gripper.step(raw[6]),
+        )
+
+    def close(self) -> None:
+        self.model = None
+        self.processor = None
+
+    def describe(self) -> dict[str, Any]:
+        record = super().describe()
+        record.update(
+            {
+                "prompt_format": self.settings.prompt_format,
+                "prompt_example": self.prompt("pick coke can"),
+                "unnorm_key": self.settings.unnorm_key,
+                "checkpoint_source": self.source,
+                "device": str(self.device),
+                "dtype": str(self.dtype).removeprefix("torch."),
+                "attn_implementation": self.attn_implementation,
+                "transformers_version": _version("transformers"),
+                "torch_version": _version("torch"),
+            }
+        )
+        return record
+
+
+def _resolve_device(torch: Any, device: str) -> Any:
+    if device == "auto":
+        device = "cuda" if torch.cuda.is_available() else "cpu"
+    try:
+        return torch.device(device)
+    except RuntimeError as exc:
+        raise PolicyError(f"invalid device {device!r}: {one_line(exc)}") from exc
+
+
+def _resolve_dtype(torch: Any, dtype: str, device: Any) -> Any:
+    if dtype == "auto":
+        dtype = "bfloat16" if device.type == "cuda" else "float32"
+    return getattr(torch, dtype)
+
+
+def _resolve_attn(attn: str, device: Any) -> str:
+    """``auto``: FlashAttention 2 on CUDA when ``flash_attn`` is installed (as SimplerEnv), else eager.
+
+    Eager attention works for every checkpoint and transformers version; set ``sdpa`` explicitly
+    where the installed transformers supports it for the checkpoint.
+    """
+    if attn != "auto":
+        return attn
+    if device.type == "cuda":
+        try:
+            import flash_attn  # noqa: F401
+        except ImportError:
+            return "eager"
+        return "flash_attention_2"
+    return "eager"
+
+
+def _version(distribution: str) -> str | None:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version(distribution)
+    except PackageNotFoundError:
+        return None

@@ -1,0 +1,156 @@
+"""RT-1-X adapter: a TF SavedModel run as a tf-agents policy, as SimplerEnv's ``RT1Inference``.
+
+Per episode: a zero observation from the policy's time-step spec, a fresh policy state (the
+model's frame history lives in it), one dummy action to trace the graph, and the instruction's
+512-d Universal Sentence Encoder (large, v5) embedding. Per step: resize-with-pad to 320x256,
+one ``policy.action`` call, and the raw outputs straight to the env (no unnormalisation on the
+Google robot): world_vector, rotation_delta as a rotation vector, gripper_closedness_action in
+[-1, 1] after the 1e-2 small-action filter. ``terminate_episode[0] > 0`` ends the episode.
+
+tensorflow, tensorflow_hub and tf_agents are imported in the constructor, not at module import.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from . import conversions
+from .base import Policy, PolicyError, PolicyUnavailable, observation_rgb, one_line
+from .checkpoints import CHECKPOINT_DIR_ENV, local_checkpoint
+from .extras import require
+from .settings import (
+    as_size,
+    check_choice,
+    check_number,
+    check_text,
+    set_frozen,
+    settings_from_config,
+)
+
+
+@dataclass(frozen=True)
+class RT1XSettings:
+    checkpoint: str
+    language_encoder: str = "https://tfhub.dev/google/universal-sentence-encoder-large/5"
+    image_size: tuple[int, int] = (320, 256)
+    resize: str = "bilinear_pad"
+    gripper: str = "raw"
+    gripper_deadband: float = 1e-2
+    history: int = 1
+    ensemble: int = 1
+    action_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        check_text("checkpoint", self.checkpoint)
+        check_text("language_encoder", self.language_encoder)
+        set_frozen(self, "image_size", as_size("image_size", self.image_size))
+        check_choice("resize", self.resize, ("bilinear_pad",))
+        check_choice("gripper", self.gripper, ("raw",))
+        check_number("gripper_deadband", self.gripper_deadband)
+        check_choice("history", self.history, (1,))  # one frame per call; the model keeps its own
+        check_choice("ensemble", self.ensemble, (1,))
+        check_number("action_scale", self.action_scale)
+
+
+class RT1XPolicy(Policy):
+    """RT-1 / RT-1-X from a SavedModel directory, e.g. ``rt_1_x_tf_trained_for_002272480_step``."""
+
+    settings_class = RT1XSettings
+    label = "RT-1-X"
+    extra = "rt1"
+
+    def __init__(self, config: Mapping[str, Any]) -> None:
+        super().__init__(config)
+        self.settings = settings_from_config(RT1XSettings, self.config)
+        require("tensorflow", policy=self.label, extra=self.extra)
+        hub = require("tensorflow_hub", policy=self.label, extra=self.extra)
+        py_tf_eager_policy = require("tf_agents.policies.py_tf_eager_policy", policy=self.label, extra=self.extra)
+        self._specs = require("tf_agents.specs", policy=self.label, extra=self.extra)
+        self._time_step = require("tf_agents.trajectories.time_step", policy=self.label, extra=self.extra)
+
+        path = local_checkpoint(self.settings.checkpoint)
+        if path is None:
+            raise PolicyUnavailable(
+                f"RT-1-X checkpoint directory {self.settings.checkpoint!r} not found: download "
+                f"{self.settings.checkpoint} from the Open X-Embodiment release (see SimplerEnv's README) "
+                f"and pass --checkpoint PATH or set {CHECKPOINT_DIR_ENV}"
+            )
+        self.source = str(path)
+        try:
+            self._tfa_policy = py_tf_eager_policy.SavedModelPyTFEagerPolicy(
+                model_path=self.source, load_specs_from_pbtxt=True, use_tf_function=True
+            )
+        except Exception as exc:  # TF raises OSError, ValueError or its own OpError subclasses
+            raise PolicyUnavailable(
+                f"cannot load RT-1-X SavedModel at {self.source!r} ({type(exc).__name__}: {one_line(exc)[:300]}): "
+                f"pass --checkpoint PATH to an unpacked checkpoint directory"
+            ) from exc
+        try:
+            self._embed = hub.load(self.settings.language_encoder)
+        except Exception as exc:  # network or cache failure inside tensorflow_hub
+            raise PolicyUnavailable(
+                f"cannot load the language encoder {self.settings.language_encoder!r} "
+                f"({type(exc).__name__}: {one_line(exc)[:200]}): set language_encoder to a local copy "
+                f"of universal-sentence-encoder-large/5 or pre-fill TFHUB_CACHE_DIR"
+            ) from exc
+        self._observation: dict[str, Any] | None = None
+        self._policy_state = None
+        self._embedding = None
+        self._terminate = False
+
+    def fork(self) -> RT1XPolicy:
+        """A policy sharing this one's SavedModel and encoder, with its own policy state."""
+        twin = object.__new__(type(self))
+        twin.__dict__.update(self.__dict__)
+        twin._observation, twin._policy_state, twin._embedding = None, None, None
+        twin._terminate, twin._instruction = False, None
+        return twin
+
+    # Protocol --------------------------------------------------------------------------------
+
+    def reset(self, instruction: str) -> None:
+        spec = self._tfa_policy.time_step_spec.observation
+        self._observation = self._specs.zero_spec_nest(self._specs.from_spec(spec))
+        self._policy_state = self._tfa_policy.get_initial_state(batch_size=1)
+        # one action on the zero observation traces the graph, as SimplerEnv does on every reset
+        self._tfa_policy.action(self._transition(), self._policy_state)
+        self._embedding = np.asarray(self._embed([instruction])[0])
+        self._terminate = False
+        self._instruction = instruction
+
+    def _transition(self) -> Any:
+        return self._time_step.transition(self._observation, reward=np.zeros((), dtype=np.float32))
+
+    def act(self, observation: Mapping[str, Any]) -> np.ndarray:
+        self._follow_instruction(observation)
+        self._observation["image"] = conversions.resize_with_pad(observation_rgb(observation), self.settings.image_size)
+        self._observation["natural_language_embedding"] = self._embedding
+        step = self._tfa_policy.action(self._transition(), self._policy_state)
+        self._policy_state = step.state
+        raw = {key: np.asarray(value, dtype=np.float64).reshape(-1) for key, value in step.action.items()}
+        missing = {"world_vector", "rotation_delta", "gripper_closedness_action", "terminate_episode"} - set(raw)
+        if missing:
+            raise PolicyError(f"RT-1-X output lacks {', '.join(sorted(missing))}")
+        self._terminate = bool(raw["terminate_episode"][0] > 0)
+        scale = self.settings.action_scale
+        return conversions.assemble_action(
+            raw["world_vector"] * scale,
+            conversions.rt1_axis_angle(raw["rotation_delta"]) * scale,
+            conversions.deadband(raw["gripper_closedness_action"][0], self.settings.gripper_deadband),
+        )
+
+    def should_terminate(self) -> bool:
+        return self._terminate
+
+    def close(self) -> None:
+        self._tfa_policy = None
+        self._embed = None
+
+    def describe(self) -> dict[str, Any]:
+        record = super().describe()
+        record.update({"checkpoint_source": self.source, "language_encoder": self.settings.language_encoder})
+        return record

@@ -1,0 +1,153 @@
+"""The static Google robot of SIMPLER's visual-matching scenes, as a ManiSkill3 agent.
+
+ManiSkill3's own ``googlerobot`` agent loads the mobile URDF with no controllers, no finger friction and
+the "manual tuned" camera intrinsics; this agent is SIMPLER's ``google_robot_static``
+(simpler-env/ManiSkill2_real2sim ``agents/configs/google_robot/defaults.py`` and ``robots/googlerobot.py``):
+fixed-wheel URDF in one of four texture variants, per-link friction materials and patch radii, SIMPLER's
+controller gains, the overhead camera with fx = fy = 425, cx = 320, cy = 256 at 640x512, and
+passive-force compensation (gravity + Coriolis) on every substep instead of ManiSkill3's gravity switch-off.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+import sapien
+from mani_skill.agents.base_agent import BaseAgent
+from mani_skill.sensors.camera import CameraConfig
+
+from . import assets
+from .controllers import EEDeltaPoseAlignPlannerConfig, GripperDeltaTargetPlannerConfig
+
+ROBOT_TEXTURES = (
+    "none",
+    "recolor_tabletop_visual_matching_1",
+    "recolor_tabletop_visual_matching_2",
+    "recolor_cabinet_visual_matching_1",
+)
+CONTROL_MODE = "arm_pd_ee_delta_pose_align_interpolate_by_planner_gripper_pd_joint_target_delta_pos_interpolate_by_planner"
+
+ARM_JOINTS = ["joint_torso", "joint_shoulder", "joint_bicep", "joint_elbow", "joint_forearm", "joint_wrist",
+              "joint_gripper", "joint_head_pan", "joint_head_tilt"]
+GRIPPER_JOINTS = ["joint_finger_right", "joint_finger_left"]
+ARM_STIFFNESS = [1700.0, 1737.0471680861954, 979.975871856535, 930.0, 1212.154500274304, 432.96500923932535,
+                 468.0013365498738, 2000, 2000]
+ARM_DAMPING = [1059.9791902443303, 1010.4720585373592, 767.2803161582076, 680.0, 674.9946964336588,
+               274.613381336198, 340.532560578637, 900, 900]
+ARM_FORCE_LIMIT = [300, 300, 100, 100, 100, 100, 100, 100, 100]
+
+# SIMPLER's initial qpos, by joint name (SAPIEN 3 orders the active joints differently from SAPIEN 2)
+INIT_QPOS = {
+    "joint_torso": -0.2639457174606611, "joint_shoulder": 0.0831913360274175, "joint_bicep": 0.5017611504652179,
+    "joint_elbow": 1.156859026208673, "joint_forearm": 0.028583671314766423, "joint_wrist": 1.592598203487462,
+    "joint_gripper": -1.080652960128774, "joint_finger_right": 0.0, "joint_finger_left": 0.0,
+    "joint_head_pan": -0.00285961, "joint_head_tilt": 0.7851361,
+}
+BASE_POSE = sapien.Pose(p=[0.35, 0.20, 0.06205 + 0.017], q=[0, 0, 0, 1])  # faces -x, toward the table
+PARKED_POSE = sapien.Pose(p=[-10.0, 0.0, 0.0])  # where the robot waits while objects settle
+
+FINGER_LINKS = {"left": ("link_finger_left", "link_finger_tip_left"),
+                "right": ("link_finger_right", "link_finger_tip_right")}
+TCP_LINK = "link_gripper_tcp"
+CAMERA_UID = "overhead_camera"
+CAMERA_INTRINSIC = np.array([[425.0, 0.0, 320.0], [0.0, 425.0, 256.0], [0.0, 0.0, 1.0]])
+CAMERA_SIZE = (640, 512)
+
+
+def urdf_relative_path(texture: str) -> str:
+    if texture not in ROBOT_TEXTURES:
+        raise ValueError(f"unknown robot texture {texture!r}; choose one of {', '.join(ROBOT_TEXTURES)}")
+    suffix = "" if texture == "none" else f"_{texture}"
+    return f"{assets.ROBOT_DESCRIPTION}/google_robot_meta_sim_fix_wheel_fix_fingertip{suffix}.urdf"
+
+
+def _material(static, dynamic):
+    return dict(static_friction=static, dynamic_friction=dynamic, restitution=0.0)
+
+
+def _link(material, radius):
+    return dict(material=material, patch_radius=radius, min_patch_radius=radius)
+
+
+URDF_CONFIG = dict(
+    _materials=dict(finger=_material(2.0, 2.0), nail=_material(0.1, 0.1), base=_material(0.1, 0.0),
+                    wheel=_material(1.0, 0.0)),
+    link=dict(
+        link_base=_link("base", 0.1), link_wheel_left=_link("wheel", 0.1), link_wheel_right=_link("wheel", 0.1),
+        link_finger_left=_link("finger", 0.1), link_finger_right=_link("finger", 0.1),
+        link_finger_tip_left=_link("finger", 0.1), link_finger_tip_right=_link("finger", 0.1),
+        link_finger_nail_left=_link("nail", 0.01), link_finger_nail_right=_link("nail", 0.01),
+    ),
+)
+
+
+class GoogleRobotStatic(BaseAgent):
+    """SIMPLER's ``google_robot_static``; subclasses fix the texture variant (see ``agent_for_texture``)."""
+
+    uid = "ood_bench_google_robot_static"
+    texture = "none"
+    fix_root_link = True
+    load_multiple_collisions = True
+    urdf_config = URDF_CONFIG
+
+    def __init__(self, *args, **kwargs):
+        self.urdf_path = str(assets.raw_file(assets.SIMPLER_REPO, urdf_relative_path(self.texture)))
+        super().__init__(*args, **kwargs)
+
+    @property
+    def _controller_configs(self):
+        arm = EEDeltaPoseAlignPlannerConfig(
+            ARM_JOINTS, stiffness=ARM_STIFFNESS, damping=ARM_DAMPING, force_limit=ARM_FORCE_LIMIT,
+            vlim=1.5, alim=2.0, jerklim=50.0, set_target_velocity=False, ee_link=TCP_LINK,
+        )
+        gripper = GripperDeltaTargetPlannerConfig(
+            GRIPPER_JOINTS, stiffness=[200, 200], damping=[8, 8], force_limit=[60, 60],
+            vlim=1.0, alim=7.0, jerklim=50.0, set_target_velocity=True,
+        )
+        # gravity stays on: passive forces are balanced explicitly in before_simulation_step
+        return {CONTROL_MODE: dict(arm=arm, gripper=gripper, balance_passive_force=False)}
+
+    @property
+    def _sensor_configs(self):
+        return [CameraConfig(
+            uid=CAMERA_UID, pose=sapien.Pose(q=[0.5, 0.5, -0.5, 0.5]), width=CAMERA_SIZE[0], height=CAMERA_SIZE[1],
+            intrinsic=CAMERA_INTRINSIC, near=0.01, far=10, mount=self.robot.links_map["link_camera"],
+            shader_pack="default",
+        )]
+
+    def _after_init(self):
+        self.px = self.robot._objs[0]
+        self.px_links = {name: link._objs[0] for name, link in self.robot.links_map.items()}
+        self.tcp = self.px_links[TCP_LINK]
+        names = [j.name for j in self.robot.active_joints]
+        self.init_qpos = np.array([INIT_QPOS[n] for n in names])
+        self.finger_qpos_index = [names.index(n) for n in GRIPPER_JOINTS]
+
+    def before_simulation_step(self):
+        self.controller.before_simulation_step()
+        self.px.set_qf(self.px.compute_passive_force(gravity=True, coriolis_and_centrifugal=True))
+
+    # ---- state used by the env, the metrics and the scripted policy ----
+    def base_pose(self) -> sapien.Pose:
+        return self.px.get_root_pose()
+
+    def tcp_pose_at_base(self) -> sapien.Pose:
+        return self.base_pose().inv() * self.tcp.entity_pose
+
+    def finger_qpos(self) -> np.ndarray:
+        return np.asarray(self.px.get_qpos(), dtype=np.float64)[self.finger_qpos_index]
+
+    def place(self, pose: sapien.Pose = BASE_POSE):
+        """Put the robot at ``pose`` in SIMPLER's initial configuration, at rest."""
+        self.px.set_root_pose(pose)
+        self.px.set_qpos(self.init_qpos)
+        self.px.set_qvel(np.zeros(self.px.dof))
+        self.px.set_qf(np.zeros(self.px.dof))
+
+
+@lru_cache(maxsize=None)
+def agent_for_texture(texture: str) -> type[GoogleRobotStatic]:
+    """The agent class of one texture variant (ManiSkill builds agents from classes)."""
+    urdf_relative_path(texture)  # validates the name
+    return type(f"GoogleRobotStatic_{texture}", (GoogleRobotStatic,), {"texture": texture})

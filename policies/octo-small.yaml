@@ -1,0 +1,19 @@
+# Octo-Small as SimplerEnv's OctoInference drives it on the Google robot (policy_setup google_robot).
+name: octo-small
+display_name: Octo-Small
+description: Octo-Small (27M), JAX
+adapter: octo
+extra: octo                       # pip install 'ood-bench[octo]'
+checkpoint: rail-berkeley/octo-small  # Hugging Face id (loaded as hf://...) or a local directory
+unnorm_key: fractal20220817_data  # mean/std of dataset_statistics[unnorm_key]["action"], all 7 dims
+image_size: [256, 256]            # width, height
+resize: lanczos                   # Pillow LANCZOS (SimplerEnv: tf lanczos3 with antialias; see conversions.py)
+gripper: sticky_relative          # SimplerEnv's relative gripper, held for sticky_repeat steps
+sticky_repeat: 15
+history: 2                        # frames per step (the first step sends 1, pad mask all ones)
+action_horizon: 4                 # actions per predicted chunk
+ensemble: 4                       # chunks averaged per step (1 = execute each chunk's first action)
+ensemble_temperature: 0.0         # weights exp(-t * i), i = 0 for the oldest: 0 = uniform average
+seed: 0                           # jax.random.PRNGKey(seed), split 5 times, then once per step
+rng_per_episode: true             # rebuild the key at every reset (SimplerEnv: once per process)
+action_scale: 1.0

@@ -1,0 +1,56 @@
+"""Deterministic, stateful toy policies for the registry and remote-policy tests."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ood_bench.policies.base import Policy, observation_rgb
+
+
+class CountingPolicy(Policy):
+    """Action = [mean red / 255, step count since reset, len(instruction), 0, 0, 0, gripper].
+
+    The count makes the action depend on per-episode state, so a server that shared state
+    between connections would be caught. ``config["gripper"]`` sets the gripper value, and an
+    instruction containing "sleep" makes ``act`` sleep ``config["sleep_s"]`` seconds; one
+    containing "fail" makes it raise ValueError; ``terminate_after`` ends episodes.
+    """
+
+    def __init__(self, config=None):
+        super().__init__({"name": "counting", "gripper": 0.5, "sleep_s": 0.0, "terminate_after": 0, **(config or {})})
+        self.count = 0
+
+    def reset(self, instruction):
+        self._instruction = instruction
+        self.count = 0
+
+    def act(self, observation):
+        instruction = self._follow_instruction(observation)
+        if "fail" in instruction:
+            raise ValueError("asked to fail")
+        if "sleep" in instruction:
+            time.sleep(self.config["sleep_s"])
+        self.count += 1
+        red = float(observation_rgb(observation)[..., 0].mean()) / 255.0
+        return np.array([red, self.count, len(instruction), 0.0, 0.0, 0.0, self.config["gripper"]])
+
+    def should_terminate(self):
+        limit = self.config["terminate_after"]
+        return bool(limit) and self.count >= limit
+
+
+def frame(red: int, shape=(512, 640, 3)) -> np.ndarray:
+    image = np.zeros(shape, dtype=np.uint8)
+    image[..., 0] = red
+    return image
+
+
+def observation(red: int, step: int, instruction: str = "pick coke can") -> dict:
+    return {
+        "rgb": frame(red),
+        "instruction": instruction,
+        "step": step,
+        "state": {"tcp_pose": np.arange(7, dtype=np.float32), "grasped": np.bool_(False), "height": 0.87},
+    }

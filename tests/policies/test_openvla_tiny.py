@@ -1,0 +1,163 @@
+"""The OpenVLA loading path for real, on a tiny custom-code model saved into a temporary folder.
+
+The model (tiny_openvla/) has OpenVLA's interface: ``auto_map`` entries in its config,
+``trust_remote_code`` loading, a processor taking (text, image), and ``predict_action`` that
+unnormalises with BOUNDS_Q99 from ``norm_stats[unnorm_key]``. Its "network" is
+normalized = clamp(W @ [mean R, mean G, mean B, 1], -1, 1), so the expected actions are
+computed by hand below.
+"""
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+transformers = pytest.importorskip("transformers", reason="the OpenVLA loading test needs transformers")
+torch = pytest.importorskip("torch")
+
+from ood_bench.policies import PolicyError, PolicyUnavailable, make_policy  # noqa: E402
+from ood_bench.policies.conversions import euler_xyz_to_axis_angle  # noqa: E402
+from ood_bench.policies.openvla import OpenVLAPolicy  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+
+NORM_STATS = {
+    "fractal20220817_data": {
+        "action": {
+            "q01": [-0.1, -0.2, -0.3, -0.4, -0.5, -0.6, 0.0],
+            "q99": [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 1.0],
+            "mask": [True, True, True, True, True, True, False],
+        }
+    }
+}
+
+# rows: x, y, z, roll, pitch, yaw, open gripper; columns: mean R, mean G, mean B, 1
+WEIGHTS = [
+    [0.0, 0.0, 0.0, 0.5],  # x: 0.5*(0.5+1)*0.2 - 0.1 = 0.05
+    [0.0, 0.0, 0.0, -0.5],  # y: 0.5*(-0.5+1)*0.4 - 0.2 = -0.1
+    [0.0, 1.0, 0.0, -0.5],  # z: G=0 -> -0.15, G=1 -> +0.15
+    [0.0, 0.0, 0.0, 0.5],  # roll: 0.5*1.5*0.8 - 0.4 = 0.2
+    [0.0, 0.0, 0.0, 0.0],  # pitch: the midpoint, 0
+    [0.0, 0.0, 0.0, 0.5],  # yaw: 0.5*1.5*1.2 - 0.6 = 0.3
+    [1.0, 0.0, 0.0, 0.0],  # open = mean R (unmasked: not unnormalised)
+]
+
+
+def _auto_model_class_name():
+    # the class OpenVLAPolicy loads with: AutoModelForVision2Seq in transformers 4.x, renamed in 5.x
+    legacy = hasattr(transformers, "AutoModelForVision2Seq")
+    return "AutoModelForVision2Seq" if legacy else "AutoModelForImageTextToText"
+
+
+@pytest.fixture(scope="module")
+def tiny_checkpoint(tmp_path_factory):
+    from tiny_openvla.configuration_tinyvla import TinyVLAConfig
+    from tiny_openvla.modeling_tinyvla import TinyVLAForActionPrediction
+
+    folder = tmp_path_factory.mktemp("tiny_openvla")
+    TinyVLAConfig.register_for_auto_class()
+    TinyVLAForActionPrediction.register_for_auto_class(_auto_model_class_name())
+    model = TinyVLAForActionPrediction(TinyVLAConfig(norm_stats=NORM_STATS, image_size=224))
+    with torch.no_grad():
+        model.head.weight.copy_(torch.tensor(WEIGHTS))
+    model.save_pretrained(folder)  # writes config.json (with auto_map), the weights and the code files
+
+    shutil.copy(HERE / "tiny_openvla" / "processing_tinyvla.py", folder)
+    processor_auto_map = {"AutoProcessor": "processing_tinyvla.TinyVLAProcessor"}
+    (folder / "preprocessor_config.json").write_text(
+        json.dumps({"image_size": 224, "processor_class": "TinyVLAProcessor", "auto_map": processor_auto_map})
+    )
+    config = json.loads((folder / "config.json").read_text())
+    assert set(config["auto_map"]) >= {"AutoConfig", _auto_model_class_name()}
+    assert (folder / "modeling_tinyvla.py").exists() and (folder / "configuration_tinyvla.py").exists()
+    return folder
+
+
+def _image(red, green):
+    image = np.zeros((512, 640, 3), dtype=np.uint8)
+    image[..., 0], image[..., 1] = red, green
+    return image
+
+
+def _observation(red, green, step):
+    return {"rgb": _image(red, green), "instruction": "pick coke can", "step": step, "state": {}}
+
+
+def _prompt_seen(policy):
+    return bytes(policy.model.last_input_ids).decode("utf-8")
+
+
+def test_tiny_openvla_loads_and_acts_with_expected_values(tiny_checkpoint):
+    policy = make_policy("openvla", checkpoint=str(tiny_checkpoint))  # the shipped config, bfloat16 and all
+    assert isinstance(policy, OpenVLAPolicy)
+    policy.reset("pick coke can")
+
+    rotation = euler_xyz_to_axis_angle(0.2, 0.0, 0.3)
+    assert not np.allclose(rotation, [0.2, 0.0, 0.3])  # so the Euler conversion is visible
+
+    first = policy.act(_observation(255, 0, 0))  # open = 1.0; first step: gripper 0
+    assert first.shape == (7,) and first.dtype == np.float64 and np.all(np.isfinite(first))
+    np.testing.assert_allclose(first, [0.05, -0.1, -0.15, *rotation, 0.0], atol=1e-6)
+
+    second = policy.act(_observation(0, 255, 1))  # open 1 -> 0: rel = +1, sticky close
+    np.testing.assert_allclose(second, [0.05, -0.1, 0.15, *rotation, 1.0], atol=1e-6)
+    third = policy.act(_observation(0, 255, 2))  # still sticky
+    assert third[6] == 1.0
+    assert _prompt_seen(policy) == "pick coke can"  # SimplerEnv's raw prompt reaches the model
+
+
+def test_tiny_openvla_template_prompt_and_describe(tiny_checkpoint):
+    policy = make_policy("openvla", checkpoint=str(tiny_checkpoint), prompt_format="openvla_template", dtype="float32")
+    policy.reset("Pick Coke Can")
+    policy.act(_observation(10, 20, 0))
+    assert _prompt_seen(policy) == "In: What action should the robot take to pick coke can?\nOut:"
+    record = policy.describe()
+    assert record["prompt_format"] == "openvla_template"
+    assert record["checkpoint"] == str(tiny_checkpoint)
+    assert record["dtype"] == "float32" and record["device"] == "cpu" and record["attn_implementation"] == "eager"
+    assert record["unnorm_key"] == "fractal20220817_data"
+    json.dumps(record)
+
+
+def test_tiny_openvla_fork_shares_the_model_not_the_gripper(tiny_checkpoint):
+    policy = make_policy("revla-ds-gradual", checkpoint=str(tiny_checkpoint), dtype="float32")
+    policy.reset("pick coke can")
+    policy.act(_observation(255, 0, 0))
+    assert policy.act(_observation(0, 0, 1))[6] == 1.0  # sticky close under way
+    twin = policy.fork()
+    assert twin.model is policy.model
+    twin.reset("pick coke can")
+    assert twin.act(_observation(0, 0, 0))[6] == 0.0  # a fresh first step
+    assert policy.act(_observation(0, 0, 2))[6] == 1.0  # the original is still sticky
+
+
+def test_unnorm_key_missing_from_checkpoint(tiny_checkpoint):
+    with pytest.raises(PolicyError, match="bridge_orig.*available: fractal20220817_data"):
+        make_policy("openvla", checkpoint=str(tiny_checkpoint), unnorm_key="bridge_orig", dtype="float32")
+
+
+def test_missing_or_unreadable_checkpoint_is_unavailable(tmp_path):
+    with pytest.raises(PolicyUnavailable, match="does not exist"):
+        make_policy("openvla", checkpoint=str(tmp_path / "no" / "such" / "dir"))
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with pytest.raises(PolicyUnavailable, match="cannot load OpenVLA checkpoint") as info:
+        make_policy("openvla", checkpoint=str(empty))
+    assert "\n" not in str(info.value)
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    (broken / "config.json").write_text("{not json")
+    (broken / "preprocessor_config.json").write_text("{not json")
+    with pytest.raises(PolicyUnavailable, match="cannot load OpenVLA checkpoint"):
+        make_policy("openvla", checkpoint=str(broken))
+
+
+def test_wrong_image_size_would_be_refused_by_the_processor(tiny_checkpoint):
+    # the processor checks 224x224, so the test above proves the adapter resized the 640x512 frame
+    policy = make_policy("openvla", checkpoint=str(tiny_checkpoint), image_size=[200, 200], dtype="float32")
+    policy.reset("pick coke can")
+    with pytest.raises(ValueError, match="224x224"):
+        policy.act(_observation(0, 0, 0))
+

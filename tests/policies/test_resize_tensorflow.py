@@ -1,0 +1,31 @@
+"""Where TensorFlow is installed (the octo and rt1 extras), compare the resizes with SimplerEnv's TF calls."""
+
+import numpy as np
+import pytest
+
+from ood_bench.policies import conversions as c
+
+tf = pytest.importorskip("tensorflow")
+
+
+def _rendered_like_frame():
+    # smooth shading plus a sharp-edged object, like a render after the green screen
+    import cv2
+
+    rng = np.random.default_rng(0)
+    frame = cv2.GaussianBlur(rng.integers(0, 256, (512, 640, 3), dtype=np.uint8), (0, 0), 3)
+    frame[200:300, 100:400] = (250, 20, 20)
+    return frame
+
+
+def test_rt1_resize_with_pad_equals_tensorflow():
+    frame = _rendered_like_frame()
+    expected = tf.cast(tf.image.resize_with_pad(frame, target_width=320, target_height=256), tf.uint8).numpy()
+    np.testing.assert_array_equal(c.resize_with_pad(frame, (320, 256)), expected)
+
+
+def test_octo_lanczos_is_within_one_grey_level_of_tensorflow():
+    frame = _rendered_like_frame()
+    resized = tf.image.resize(frame, (256, 256), method="lanczos3", antialias=True)
+    expected = tf.cast(tf.clip_by_value(tf.round(resized), 0, 255), tf.uint8).numpy()
+    assert np.abs(c.resize_lanczos(frame, (256, 256)).astype(int) - expected).max() <= 1
