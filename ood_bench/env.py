@@ -50,7 +50,8 @@ class PickEnv(BaseEnv):
     SUPPORTED_REWARD_MODES = ["sparse", "none"]
 
     def __init__(self, *args, target: str = "coke_can", orientation: str = "", obj_init_xy=(-0.235, 0.20),
-                 robot_texture: str = "none", distractors=(), episode=None, overlay: bool = True, **kwargs):
+                 robot_texture: str = "none", distractors=(), episode=None, overlay: bool = True,
+                 fresh_scene_each_episode: bool = True, **kwargs):
         if episode is None:
             quat = COKE_CAN_ORIENTATIONS.get(orientation, IDENTITY_QUAT)
             episode = EpisodeSpec(target=PlacedObject(target, tuple(obj_init_xy), quat), robot_texture=robot_texture,
@@ -62,6 +63,9 @@ class PickEnv(BaseEnv):
         self._episode = self._default_episode
         self._built_for = None  # (texture, object ids) the current scene was built for
         self._overlay_enabled = overlay
+        # rebuilding the scene at every reset (0.6 s) makes an episode independent of the ones before it, so a
+        # spec gives bit-identical results whether it runs first, after others, serially or in a worker
+        self._fresh_scene_each_episode = fresh_scene_each_episode
         self._overlay = None
         self._keep_ids = None
         self.progress = PickProgress()
@@ -120,7 +124,7 @@ class PickEnv(BaseEnv):
         spec = self.episode_from_options(options, seed)
         self._episode = spec
         wanted = (spec.robot_texture, spec.object_ids)
-        if wanted != self._built_for:
+        if wanted != self._built_for or self._fresh_scene_each_episode:
             options["reconfigure"] = True
             self.robot_uids = agent_for_texture(spec.robot_texture)
         return super().reset(seed=spec.seed if seed is None else seed, options=options)
@@ -270,6 +274,23 @@ class PickEnv(BaseEnv):
     def get_language_instruction(self) -> str:
         return objects.prompt_for(self._episode.target.object_id)
 
+    def target_pixel_count(self, obs) -> int:
+        """Pixels of the overhead image that show the target (from the segmentation)."""
+        seg = obs["sensor_data"][CAMERA_UID]["segmentation"][0, ..., 0].cpu().numpy()
+        return int(np.isin(seg, np.ravel(self.target.per_scene_id.cpu().numpy())).sum())
+
+    def actor_pose(self, name: str) -> np.ndarray:
+        """Current pose [x, y, z, qw, qx, qy, qz] of the target or a distractor, by actor name."""
+        for actor in [self.target] + self.distractor_actors:
+            if actor.name == name:
+                return _pose7(actor._bodies[0].entity.pose)
+        raise KeyError(name)
+
     def overhead_rgb(self, obs) -> np.ndarray:
         """The policy's image from an observation: uint8 (512, 640, 3)."""
         return obs["sensor_data"][CAMERA_UID]["rgb"][0].cpu().numpy()
+
+
+from .registration import register_maniskill  # noqa: E402
+
+register_maniskill(PickEnv)

@@ -41,6 +41,7 @@ class ObjectModel:
     model: str
     prompt: str
     kind: str
+    rest_quat: tuple = (1.0, 0.0, 0.0, 0.0)
 
     def files(self) -> dict:
         """Visual mesh, collision mesh(es), half extents and density, from the asset cache."""
@@ -64,7 +65,8 @@ def _catalogue_file() -> dict:
 
 @lru_cache(maxsize=1)
 def catalogue() -> dict[str, ObjectModel]:
-    return {oid: ObjectModel(id=oid, **spec) for oid, spec in _catalogue_file()["objects"].items()}
+    return {oid: ObjectModel(id=oid, **{**spec, "rest_quat": tuple(spec.get("rest_quat", (1.0, 0.0, 0.0, 0.0)))})
+            for oid, spec in _catalogue_file()["objects"].items()}
 
 
 def physics() -> dict:

@@ -4,15 +4,17 @@
 # source ycb: a YCB scan prepared by `ood-bench assets prepare` (centred, fitted hulls; assets/ycb/<model>.yaml).
 # prompt: the object's name in "pick <prompt>" (SIMPLER's rule: model id split on '_', words such as 'opened'
 #   dropped, joined with spaces; YCB ids the same way).
+# rest_quat: the pose (wxyz) the object is dropped in when it is a distractor (default identity); SIMPLER's cans
+#   stand (their long axis is model +y), as in SIMPLER's 'upright' orientation.
 # Physical material and damping are SIMPLER's for every object: friction 0.5/0.5, restitution 0,
 # linear/angular damping 0.1.
 physics: {static_friction: 0.5, dynamic_friction: 0.5, restitution: 0.0, linear_damping: 0.1, angular_damping: 0.1}
 objects:
-  coke_can:        {source: simpler, model: opened_coke_can,   prompt: coke can,   kind: can}
-  pepsi_can:       {source: simpler, model: opened_pepsi_can,  prompt: pepsi can,  kind: can}
-  7up_can:         {source: simpler, model: opened_7up_can,    prompt: 7up can,    kind: can}
-  sprite_can:      {source: simpler, model: opened_sprite_can, prompt: sprite can, kind: can}
-  fanta_can:       {source: simpler, model: opened_fanta_can,  prompt: fanta can,  kind: can}
+  coke_can:        {source: simpler, model: opened_coke_can,   prompt: coke can,   kind: can, rest_quat: [0.7071068, 0.7071068, 0.0, 0.0]}
+  pepsi_can:       {source: simpler, model: opened_pepsi_can,  prompt: pepsi can,  kind: can, rest_quat: [0.7071068, 0.7071068, 0.0, 0.0]}
+  7up_can:         {source: simpler, model: opened_7up_can,    prompt: 7up can,    kind: can, rest_quat: [0.7071068, 0.7071068, 0.0, 0.0]}
+  sprite_can:      {source: simpler, model: opened_sprite_can, prompt: sprite can, kind: can, rest_quat: [0.7071068, 0.7071068, 0.0, 0.0]}
+  fanta_can:       {source: simpler, model: opened_fanta_can,  prompt: fanta can,  kind: can, rest_quat: [0.7071068, 0.7071068, 0.0, 0.0]}
   apple:           {source: simpler, model: apple,             prompt: apple,      kind: fruit}
   orange:          {source: simpler, model: orange,            prompt: orange,     kind: fruit}
   sponge:          {source: simpler, model: sponge,            prompt: sponge,     kind: box}

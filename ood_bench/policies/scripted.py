@@ -4,19 +4,54 @@ It sends the same 7-D actions a learned policy sends (delta TCP position in the 
 axis-angle rotation, gripper), so an episode it solves is solvable through the policy interface. It is the
 default policy of ``ood-bench run`` and needs no weights. Pure numpy: it can be served remotely.
 
-Strategy: keep the robot's initial top-down gripper orientation, turned about the vertical by 0 or 90
-degrees so that the fingers close across the target's narrower horizontal side; move above the target,
-descend to its centre, close, and lift. Each step commands the remaining error to the phase's goal (the
-controller lags its command, so a constant goal converges without overshoot).
+Strategy: keep the robot's initial, mostly top-down gripper orientation, turned about its own approach axis
+so that the fingers close across the target's narrowest horizontal side; move above the grasp point while
+turning, descend (a funnel: the lower the closer), close, and lift slowly. Each step commands the remaining
+error to the phase's goal (the controller lags its command, so a constant goal converges without
+overshoot). The object's height is watched during the lift: if it stays on the table the gripper opens,
+backs up and tries again from the object's new pose, as long as the 80-step budget allows; once it has been
+held up for a few steps the policy holds still.
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 
 from .base import Policy
 
-TABLE_CLEARANCE = 0.012  # keep the TCP this far above the table top (base frame z)
+DEFAULTS: dict[str, Any] = dict(
+    hover_m=0.08,  # approach this far above the grasp point before descending
+    funnel_gain=1.5,  # while approaching, the height above the grasp point is at most gain * horizontal error
+    lift_m=0.10,  # lift the TCP this far above the grasp point
+    lift_speed_m=0.015,  # per step, at most
+    max_translation_m=0.12,  # per-step translation command, at most
+    max_rotation_rad=0.5,  # per-step rotation command, at most
+    position_tolerance_m=0.008,  # close once the TCP is this close to the grasp point
+    rotation_tolerance_rad=0.15,  # descend only once the gripper has turned to within this
+    close_steps=5,  # gripper +1 for this many steps before lifting
+    squeeze_while_lifting=True,  # keep commanding +1 while lifting
+    grasp_depth_m=0.015,  # TCP this far below the target's centre ...
+    table_clearance_m=0.012,  # ... but this far above its bottom at least ...
+    palm_clearance_m=0.075,  # ... and at most this far below its top (the palm sits ~8.7 cm above the TCP)
+    grasp_offset_m=[0.0, 0.0],  # TCP offset from the target's centre (base frame x, y) ...
+    tilt_compensation_m=0.03,  # ... plus this times the approach axis' horizontal part
+    yaw_axis="tool",  # "tool": turn about the gripper's approach axis; "base": about the vertical
+    turn_sign="auto",  # for a 90-degree turn: "auto" (from the target's side), "+" or "-"
+    width_tie_m=0.004,  # closing directions this close to the narrowest count as equally narrow
+    approach_steps=30,  # at most, per attempt
+    descend_steps=12,  # at most, per attempt
+    lift_check_steps=5,  # after this many lift steps, an object not lifted by lift_check_m means a retry
+    lift_check_m=0.008,
+    success_height_m=0.025,  # object this high above where it settled ...
+    success_steps=7,  # ... for this many steps: done, hold still
+    retry=True,
+    retry_min_steps_left=22,  # no retry when fewer steps than this are left
+    release_steps=2,  # gripper -1 (and back up) for this many steps before a retry
+    retry_hover_m=0.05,
+    episode_steps=80,
+)
 
 
 def quat_to_matrix(q) -> np.ndarray:
@@ -51,80 +86,179 @@ def horizontal_extents(rotation: np.ndarray, half_extents) -> np.ndarray:
     return np.abs(rotation[:2, :]) @ np.asarray(half_extents, dtype=np.float64)
 
 
+def half_width_along(rotation: np.ndarray, half_extents, angle: float) -> float:
+    """Half extent of an oriented box along the horizontal direction at ``angle`` (base frame)."""
+    u = np.array([np.cos(angle), np.sin(angle), 0.0])
+    return float(np.abs(u @ rotation) @ np.asarray(half_extents, dtype=np.float64))
+
+
+def wrap_half_turn(angle):
+    """Wrap to [-pi/2, pi/2): closing directions are the same modulo pi."""
+    return (np.asarray(angle) + np.pi / 2) % np.pi - np.pi / 2
+
+
 class ScriptedPolicy(Policy):
     """Oracle that needs ``observation["state"]`` (see ``PickEnv.privileged_state``)."""
 
     name = "scripted"
 
     def __init__(self, config: dict | None = None):
-        config = dict(config or {})
-        self.config = config
-        self.hover = float(config.get("hover_m", 0.10))
-        self.lift = float(config.get("lift_m", 0.15))
-        self.max_translation = float(config.get("max_translation_m", 0.08))
-        self.max_rotation = float(config.get("max_rotation_rad", 0.5))
-        self.position_tolerance = float(config.get("position_tolerance_m", 0.01))
-        self.close_steps = int(config.get("close_steps", 4))
-        self.lift_speed = float(config.get("lift_speed_m", 0.03))  # per step
-        self.grasp_depth = float(config.get("grasp_depth_m", 0.02))  # TCP this far below the target's centre
-        # where the TCP goes relative to the target's centre, in the gripper's own heading (base frame at yaw 0)
-        self.grasp_offset = np.asarray(config.get("grasp_offset_m", [0.0, 0.0]), dtype=np.float64)
-        self.phase_limits = dict(approach=int(config.get("approach_steps", 25)), descend=int(config.get("descend_steps", 15)))
+        super().__init__(config)
+        c = {**DEFAULTS, **self.config}
+        self.params = c
+        self.hover = float(c["hover_m"])
+        self.funnel_gain = float(c["funnel_gain"])
+        self.lift = float(c["lift_m"])
+        self.lift_speed = float(c["lift_speed_m"])
+        self.max_translation = float(c["max_translation_m"])
+        self.max_rotation = float(c["max_rotation_rad"])
+        self.position_tolerance = float(c["position_tolerance_m"])
+        self.rotation_tolerance = float(c["rotation_tolerance_rad"])
+        self.close_steps = int(c["close_steps"])
+        self.squeeze = bool(c["squeeze_while_lifting"])
+        self.grasp_depth = float(c["grasp_depth_m"])
+        self.table_clearance = float(c["table_clearance_m"])
+        self.palm_clearance = float(c["palm_clearance_m"])
+        self.grasp_offset = np.asarray(c["grasp_offset_m"], dtype=np.float64).reshape(2)
+        self.tilt_compensation = float(c["tilt_compensation_m"])
+        self.yaw_axis = str(c["yaw_axis"])
+        self.turn_sign = str(c["turn_sign"])
+        self.width_tie = float(c["width_tie_m"])
+        self.phase_limits = dict(approach=int(c["approach_steps"]), descend=int(c["descend_steps"]))
+        self.lift_check_steps = int(c["lift_check_steps"])
+        self.lift_check = float(c["lift_check_m"])
+        self.success_height = float(c["success_height_m"])
+        self.success_steps = int(c["success_steps"])
+        self.retry = bool(c["retry"])
+        self.retry_min_steps_left = int(c["retry_min_steps_left"])
+        self.release_steps = int(c["release_steps"])
+        self.retry_hover = float(c["retry_hover_m"])
+        self.episode_steps = int(c["episode_steps"])
+        if self.yaw_axis not in ("tool", "base"):
+            raise ValueError(f"yaw_axis must be 'tool' or 'base', got {self.yaw_axis!r}")
+        if self.turn_sign not in ("auto", "+", "-"):
+            raise ValueError(f"turn_sign must be 'auto', '+' or '-', got {self.turn_sign!r}")
         self.reset("")
 
     def reset(self, instruction: str) -> None:
         self.instruction = instruction
+        self._instruction = instruction
         self.phase = "approach"
         self.phase_steps = 0
-        self.start_rotation = None
+        self.steps = 0
+        self.attempts = 0
         self.goal_rotation = None
         self.grasp_point = None
+        self.lift_goal = None
+        self.hold_goal = None
+        self.lifted_steps = 0
+        self.yaw = 0.0
 
     def describe(self) -> dict:
-        return dict(name=self.name, adapter="scripted", **self.config)
+        return {**super().describe(), **self.params, "name": self.name, "adapter": "scripted"}
+
+    # ------------------------------------------------------------------ planning
+    def _closing_angle(self, rotation: np.ndarray) -> float:
+        """Horizontal angle of the direction the fingers close along (the TCP's y axis)."""
+        y = rotation[:, 1]
+        return float(np.arctan2(y[1], y[0]))
+
+    def _turned(self, tcp_rotation: np.ndarray, yaw: float) -> np.ndarray:
+        if self.yaw_axis == "base":
+            return rot_z(yaw) @ tcp_rotation
+        return tcp_rotation @ rot_z(yaw)  # about the TCP's own z (approach) axis
 
     def _plan_grasp(self, state: dict, tcp_rotation: np.ndarray):
         target = np.asarray(state["target_pose_at_base"], dtype=np.float64)
+        half = np.asarray(state["target_half_extents"], dtype=np.float64)
         obj_rotation = quat_to_matrix(target[3:7])
-        ext_x, ext_y = horizontal_extents(obj_rotation, state["target_half_extents"])
-        # fingers close along the TCP's y axis, which starts along base x: turn 90 degrees if x is the wide side
-        yaw = np.pi / 2 if ext_x > ext_y + 1e-3 else 0.0
-        self.start_rotation = tcp_rotation
-        self.goal_rotation = rot_z(yaw) @ tcp_rotation
-        half_height = float(np.abs(obj_rotation[2, :]) @ np.asarray(state["target_half_extents"], dtype=np.float64))
+        current = self._closing_angle(tcp_rotation)
+        # candidate closing directions, as turns from the current one (modulo pi)
+        turns = np.deg2rad(np.arange(-90, 90, 2.5))
+        widths = np.array([half_width_along(obj_rotation, half, current + t) for t in turns])
+        ok = widths <= widths.min() + self.width_tie
+        if ok.all():  # round or square in plan view: no turn
+            turn = 0.0
+        else:
+            cost = np.abs(turns) - 1e-3 * (turns if self.turn_sign != "-" else -turns)  # ties: prefer +
+            if self.turn_sign == "auto":
+                # a target to the robot's left (base y > 0) is reached more easily turned one way
+                pref = -1.0 if target[1] > 0 else 1.0
+                cost = np.abs(turns) - 1e-3 * pref * turns
+            cost[~ok] = np.inf
+            turn = float(turns[np.argmin(cost)])
+            if self.turn_sign in ("+", "-") and abs(abs(turn) - np.pi / 2) < 0.2:
+                turn = abs(turn) * (1.0 if self.turn_sign == "+" else -1.0)
+        self.yaw = self._solve_yaw(tcp_rotation, current, turn)
+        self.goal_rotation = self._turned(tcp_rotation, self.yaw)
+        self._set_grasp_point(state)
+
+    def _solve_yaw(self, tcp_rotation, current, turn) -> float:
+        if self.yaw_axis == "base" or abs(turn) < 1e-9:
+            return turn
+        # turning about the tilted approach axis: find the yaw whose closing direction lands at current + turn
+        yaws = turn + np.deg2rad(np.linspace(-20, 20, 161))
+        errs = [abs(wrap_half_turn(self._closing_angle(self._turned(tcp_rotation, y)) - current - turn)) for y in yaws]
+        return float(yaws[int(np.argmin(errs))])
+
+    def _set_grasp_point(self, state: dict):
+        target = np.asarray(state["target_pose_at_base"], dtype=np.float64)
+        half = np.asarray(state["target_half_extents"], dtype=np.float64)
+        obj_rotation = quat_to_matrix(target[3:7])
+        half_height = float(np.abs(obj_rotation[2, :]) @ half)
         grasp = target[:3].copy()
-        grasp[:2] += rot_z(yaw)[:2, :2] @ self.grasp_offset
-        bottom = (target[2] - half_height)
-        grasp[2] = max(grasp[2] - self.grasp_depth, bottom + TABLE_CLEARANCE)
+        # the fingers close a few cm above the TCP along the (tilted) approach axis: shift the TCP so that the
+        # point where they meet is above the target's centre, plus a fixed offset in the base frame
+        grasp[:2] += self.grasp_offset + self.tilt_compensation * self.goal_rotation[:2, 2]
+        bottom, top = target[2] - half_height, target[2] + half_height
+        z = grasp[2] - self.grasp_depth
+        z = max(z, top - self.palm_clearance)
+        z = max(z, bottom + self.table_clearance)
+        grasp[2] = z
         self.grasp_point = grasp
 
-    def _move(self, tcp_pos, tcp_rotation, goal_pos) -> np.ndarray:
-        delta = np.asarray(goal_pos) - tcp_pos
+    # ------------------------------------------------------------------ control
+    def _move(self, tcp_pos, tcp_rotation, goal_pos, max_translation=None) -> np.ndarray:
+        delta = np.asarray(goal_pos, dtype=np.float64) - tcp_pos
+        limit = self.max_translation if max_translation is None else max_translation
         norm = np.linalg.norm(delta)
-        if norm > self.max_translation:
-            delta *= self.max_translation / norm
+        if norm > limit:
+            delta *= limit / norm
         rot = matrix_to_rotvec(self.goal_rotation @ tcp_rotation.T)
         angle = np.linalg.norm(rot)
         if angle > self.max_rotation:
             rot *= self.max_rotation / angle
         return np.concatenate([delta, rot])
 
+    def _rotation_error(self, tcp_rotation) -> float:
+        return float(np.linalg.norm(matrix_to_rotvec(self.goal_rotation @ tcp_rotation.T)))
+
     def act(self, observation: dict) -> np.ndarray:
         state = observation["state"]
         tcp = np.asarray(state["tcp_pose_at_base"], dtype=np.float64)
         tcp_pos, tcp_rotation = tcp[:3], quat_to_matrix(tcp[3:7])
+        if "step" in observation and observation["step"] is not None:
+            self.steps = int(observation["step"])
+        steps_left = self.episode_steps - self.steps
+        height = float(np.asarray(state["target_pose"], dtype=np.float64)[2] - float(state["target_height_after_settle"]))
         if self.grasp_point is None:
             self._plan_grasp(state, tcp_rotation)
         self.phase_steps += 1
         gripper = 0.0
+        hover = self.hover if self.attempts == 0 else self.retry_hover
         if self.phase == "approach":
-            goal = self.grasp_point + np.array([0.0, 0.0, self.hover])
+            self._set_grasp_point(state)  # follow the target until the gripper goes down
+            horizontal = np.linalg.norm(self.grasp_point[:2] - tcp_pos[:2])
+            goal = self.grasp_point + np.array([0.0, 0.0, min(hover, self.funnel_gain * horizontal)])
             arm = self._move(tcp_pos, tcp_rotation, goal)
-            if np.linalg.norm(goal - tcp_pos) < self.position_tolerance * 2 or self.phase_steps >= self.phase_limits["approach"]:
+            near = np.linalg.norm(goal - tcp_pos) < max(2 * self.position_tolerance, 0.2 * hover)
+            if (near and self._rotation_error(tcp_rotation) < self.rotation_tolerance) \
+                    or self.phase_steps >= self.phase_limits["approach"]:
                 self._next("descend")
         elif self.phase == "descend":
             arm = self._move(tcp_pos, tcp_rotation, self.grasp_point)
-            if np.linalg.norm(self.grasp_point - tcp_pos) < self.position_tolerance or self.phase_steps >= self.phase_limits["descend"]:
+            if np.linalg.norm(self.grasp_point - tcp_pos) < self.position_tolerance \
+                    or self.phase_steps >= self.phase_limits["descend"]:
                 self._next("close")
         elif self.phase == "close":
             arm = np.zeros(6)
@@ -132,9 +266,28 @@ class ScriptedPolicy(Policy):
             if self.phase_steps >= self.close_steps:
                 self._next("lift")
                 self.lift_goal = tcp_pos + np.array([0.0, 0.0, self.lift])
-        else:  # lift slowly and hold
+        elif self.phase == "lift":
             arm = self._move(tcp_pos, tcp_rotation, self.lift_goal)
             arm[:3] = np.clip(arm[:3], -self.lift_speed, self.lift_speed)
+            gripper = 1.0 if self.squeeze else 0.0
+            self.lifted_steps = self.lifted_steps + 1 if height > self.success_height else 0
+            if self.lifted_steps >= self.success_steps:
+                self._next("hold")
+                self.hold_goal = tcp_pos.copy()
+            elif self.retry and self.phase_steps >= self.lift_check_steps and height < self.lift_check \
+                    and steps_left >= self.retry_min_steps_left:
+                self._next("release")
+        elif self.phase == "release":  # open and back up, then plan again from where the object is now
+            arm = self._move(tcp_pos, tcp_rotation, tcp_pos + np.array([0.0, 0.0, 0.02]))
+            gripper = -1.0
+            if self.phase_steps >= self.release_steps:
+                self.attempts += 1
+                self._plan_grasp(state, tcp_rotation)
+                self._next("approach")
+        else:  # hold
+            arm = self._move(tcp_pos, tcp_rotation, self.hold_goal)
+            gripper = 1.0 if self.squeeze else 0.0
+        self.steps += 1
         return np.concatenate([arm, [gripper]]).astype(np.float64)
 
     def _next(self, phase: str):

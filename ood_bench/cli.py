@@ -1,0 +1,263 @@
+"""The ``ood-bench`` command: run, table, list, preview, assets, serve.
+
+Bad input (an unknown policy, suite or episode, a missing asset, a results folder of another run) gives
+one line on stderr and exit status 2; ``--debug`` shows the traceback instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from . import paths
+
+EXIT_USAGE = 2
+
+
+class CliError(RuntimeError):
+    pass
+
+
+def _known_errors() -> tuple[type[BaseException], ...]:
+    from .assets import AssetError
+    from .objects import UnknownObject
+    from .policies.base import PolicyError
+    from .records import RunError
+    from .results import ResultsError
+    from .suites import SuiteError
+
+    return (CliError, AssetError, UnknownObject, PolicyError, RunError, ResultsError, SuiteError, FileNotFoundError,
+            ValueError)
+
+
+# --------------------------------------------------------------------------------------------------
+def _select(args):
+    from . import suites
+
+    items = suites.episodes(args.suite)
+    selection = {}
+    if args.episodes:
+        items = [suites.find_episode(e) if e not in {x.id for x in items} else next(x for x in items if x.id == e)
+                 for e in args.episodes]
+        selection["episodes"] = list(args.episodes)
+    for key in ("target", "robot_texture", "position", "limit"):
+        value = getattr(args, key, None)
+        if value is not None:
+            selection[key] = value
+    items = suites.filter_episodes(items, target=args.target, robot_texture=args.robot_texture,
+                                   position=args.position, limit=args.limit)
+    if not items:
+        raise CliError("the selection has no episodes")
+    return items, selection
+
+
+def _overrides(pairs) -> dict:
+    import yaml
+
+    out = {}
+    for pair in pairs or []:
+        if "=" not in pair:
+            raise CliError(f"--set expects KEY=VALUE, got {pair!r}")
+        key, value = pair.split("=", 1)
+        out[key] = yaml.safe_load(value)
+    return out
+
+
+def cmd_run(args) -> int:
+    from . import runner
+    from .policies import list_policies
+
+    if not args.policy.startswith("remote://") and args.policy not in list_policies():
+        raise CliError(f"unknown policy {args.policy!r}; known: {', '.join(list_policies())}, or remote://HOST:PORT")
+    if args.workers < 1:
+        raise CliError("--workers must be at least 1")
+    items, selection = _select(args)
+    overrides = _overrides(args.set)
+    config = runner.RunConfig(
+        policy=args.policy, suite=args.suite, episodes=items, results_root=Path(args.results_dir), run_name=args.run_name,
+        selection=selection, workers=args.workers, video=args.video, overwrite=args.overwrite,
+        checkpoint=args.checkpoint, policy_overrides=overrides, max_steps=args.max_steps, progress=not args.quiet,
+    )
+    summary = runner.run(config)
+    print(f"{summary.folder}: {summary.successes}/{summary.total} successes "
+          f"({summary.ran} run now, {summary.already_done} recorded before, {summary.errors} errors) "
+          f"in {summary.seconds:.0f} s")
+    return 0
+
+
+def cmd_table(args) -> int:
+    from . import results
+
+    records = results.load_records(Path(args.results_dir))
+    if records.empty:
+        raise CliError(f"no records under {args.results_dir}; run `ood-bench run` first")
+    if args.policy:
+        records = records[records["policy"].isin(args.policy)]
+    tables = tuple(t.strip() for t in args.tables.split(","))
+    text = results.render_tables(records, fmt=args.format, compare_paper=args.compare_paper, tables=tables,
+                                 grasp_metric=args.grasp_metric, pair=tuple(args.pair) if args.pair else None)
+    print(text)
+    return 0
+
+
+def cmd_list(args) -> int:
+    from . import suites
+    from .policies import list_policies
+    from .registration import ENV_IDS
+
+    what = args.what
+    if what in ("suites", "all"):
+        print("suites:")
+        for name in suites.suite_names():
+            print(f"  {name:12s} {len(suites.episodes(name)):4d} episodes")
+    if what in ("policies", "all"):
+        print("policies:")
+        for name in list_policies():
+            print(f"  {name}")
+    if what in ("envs", "all"):
+        print("env ids (gym.make('ood_bench:<id>')):")
+        for name in ENV_IDS:
+            print(f"  {name}")
+    if what == "episodes":
+        items, _ = _select(args)
+        for e in items:
+            print(f"{e.id}\t{e.prompt}\txy=({e.spec.target.xy[0]:+.4f}, {e.spec.target.xy[1]:+.4f})\t{e.robot_texture}"
+                  + (f"\tdistractors: {', '.join(d.object_id for d in e.spec.distractors)}" if e.spec.distractors else ""))
+    return 0
+
+
+def cmd_preview(args) -> int:
+    from . import preview, suites
+
+    if args.episode:
+        items = [suites.find_episode(args.episode)]
+    else:
+        items, _ = _select(args)
+    frames = preview.first_frames(items, log=(lambda m: print(m, file=sys.stderr)) if len(items) > 1 else None)
+    if len(items) == 1:
+        out = preview.save_png(Path(args.out or f"{items[0].id.replace('/', '__')}.png"), frames[0])
+    else:
+        sheet = preview.contact_sheet(frames, [e.id.split("/", 1)[-1] for e in items], columns=args.columns,
+                                      scale=args.scale)
+        out = preview.save_png(Path(args.out or f"{args.suite}_contact_sheet.png"), sheet)
+    print(out)
+    return 0
+
+
+def cmd_assets(args) -> int:
+    from . import assets
+
+    if args.action == "fetch":
+        assets.fetch(mirror=Path(args.mirror) if args.mirror else None)
+    elif args.action == "prepare":
+        assets.prepare()
+    else:
+        info = assets.status()
+        print(f"cache: {info['cache']}")
+        print(f"raw files: {info['files'] - len(info['problems'])}/{info['files']} present and verified")
+        for line in info["problems"][:10]:
+            print(f"  {line}")
+        print(f"prepared YCB objects: {len(info['prepared_ycb'])}")
+        if info["problems"]:
+            raise CliError(f"{len(info['problems'])} asset file(s) missing or corrupt; run: {assets.FIX_COMMAND}")
+    return 0
+
+
+def cmd_serve(args) -> int:
+    from .policies.remote import serve
+
+    overrides = _overrides(args.set)
+    serve(args.policy, host=args.host, port=args.port, checkpoint=args.checkpoint, overrides=overrides,
+          on_ready=lambda server: print(f"serving {args.policy} on {server.uri}", flush=True))
+    return 0
+
+
+# --------------------------------------------------------------------------------------------------
+def _selection_arguments(p, default_suite: str):
+    p.add_argument("--suite", default=default_suite, help=f"suite or group of suites (default {default_suite}; see `ood-bench list`)")
+    p.add_argument("--episodes", nargs="+", metavar="ID", help="only these episode ids, e.g. distractor/pear/017")
+    p.add_argument("--target", help="only episodes of this target (coke_can, pear, mustard_bottle, tomato_soup_can)")
+    p.add_argument("--robot-texture", dest="robot_texture", help="only this robot texture variant")
+    p.add_argument("--position", type=int, help="only this grid position index (x outer, y inner)")
+    p.add_argument("--limit", type=int, help="only the first N selected episodes")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="ood-bench", description=__doc__.splitlines()[0])
+    parser.add_argument("--debug", action="store_true", help="show tracebacks")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("run", help="roll out a policy on a suite and record every episode")
+    p.add_argument("--policy", default="scripted", help="policy name (see `ood-bench list policies`) or remote://HOST:PORT")
+    _selection_arguments(p, "ood")
+    p.add_argument("--workers", type=int, default=1, help="parallel processes, one env each")
+    p.add_argument("--video", action="store_true", help="write one mp4 per episode")
+    p.add_argument("--overwrite", action="store_true", help="discard this run's records and start over")
+    p.add_argument("--run-name", help="results folder name (default <policy>__<suite>[__<selection hash>])")
+    p.add_argument("--results-dir", default=str(paths.results_root()), help="where run folders go")
+    p.add_argument("--checkpoint", help="checkpoint path or hub id overriding the policy config")
+    p.add_argument("--set", nargs="+", metavar="KEY=VALUE", help="override policy config values")
+    p.add_argument("--max-steps", type=int, default=80)
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("table", help="print the paper's tables from the records on disk")
+    p.add_argument("--results-dir", default=str(paths.results_root()))
+    p.add_argument("--format", default="markdown", choices=["markdown", "latex", "csv"])
+    p.add_argument("--compare-paper", action="store_true", help="show the paper's published numbers beside ours")
+    p.add_argument("--tables", default="II,III,I", help="comma-separated: II (OOD), III (lift/grasp), I (coke can)")
+    p.add_argument("--grasp-metric", default="grasped", choices=["grasped", "consecutive_grasp"])
+    p.add_argument("--pair", nargs=2, metavar=("POLICY_A", "POLICY_B"), help="paired difference on the same episodes")
+    p.add_argument("--policy", nargs="+", help="only these policies")
+    p.set_defaults(func=cmd_table)
+
+    p = sub.add_parser("list", help="list suites, policies, env ids or a suite's episodes")
+    p.add_argument("what", nargs="?", default="all", choices=["all", "suites", "policies", "envs", "episodes"])
+    _selection_arguments(p, "ood")
+    p.set_defaults(func=cmd_list)
+
+    p = sub.add_parser("preview", help="render the first frame of an episode, or a contact sheet of a selection")
+    p.add_argument("episode", nargs="?", help="episode id, e.g. single/pear/004")
+    _selection_arguments(p, "ood")
+    p.add_argument("--out", help="PNG path")
+    p.add_argument("--columns", type=int, default=9)
+    p.add_argument("--scale", type=float, default=0.25)
+    p.set_defaults(func=cmd_preview)
+
+    p = sub.add_parser("assets", help="fetch, prepare or check the upstream assets")
+    p.add_argument("action", choices=["fetch", "prepare", "status"])
+    p.add_argument("--mirror", help=f"copy from this local mirror instead of downloading (or ${paths.ENV_MIRROR})")
+    p.set_defaults(func=cmd_assets)
+
+    p = sub.add_parser("serve", help="serve a policy over the network for `run --policy remote://HOST:PORT`")
+    p.add_argument("--policy", required=True)
+    p.add_argument("--host", default="127.0.0.1", help="address to listen on (0.0.0.0 for all interfaces)")
+    p.add_argument("--port", type=int, default=8765)
+    p.add_argument("--checkpoint")
+    p.add_argument("--set", nargs="+", metavar="KEY=VALUE")
+    p.set_defaults(func=cmd_serve)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except KeyboardInterrupt:
+        print("ood-bench: interrupted; recorded episodes are kept (rerun the same command to resume)", file=sys.stderr)
+        return 130
+    except Exception as err:  # noqa: BLE001
+        if args.debug:
+            raise
+        known = isinstance(err, _known_errors())
+        message = " ".join(str(err).split()) or type(err).__name__
+        if not known:
+            message = f"{type(err).__name__}: {message} (rerun with --debug for the traceback)"
+        print(f"ood-bench: error: {message}", file=sys.stderr)
+        return EXIT_USAGE if known else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,55 @@
+"""Previews: the first overhead frame of an episode (with the overlay), or a contact sheet of many."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from .suites import Episode
+
+
+def first_frames(episodes: list[Episode], env=None, log=None) -> list[np.ndarray]:
+    """First observation (RGB uint8, 512x640, green-screened) of each episode."""
+    from .env import PickEnv
+
+    own = env is None
+    env = env or PickEnv()
+    frames = []
+    try:
+        for i, episode in enumerate(episodes):
+            obs, _ = env.reset(options={"episode": episode.spec})
+            frames.append(env.overhead_rgb(obs).copy())
+            if log:
+                log(f"[{i + 1}/{len(episodes)}] {episode.id}")
+    finally:
+        if own:
+            env.close()
+    return frames
+
+
+def label(frame: np.ndarray, text: str) -> np.ndarray:
+    out = frame.copy()
+    for color, width in (((0, 0, 0), 3), ((255, 255, 255), 1)):
+        cv2.putText(out, text, (6, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.55, color, width, cv2.LINE_AA)
+    return out
+
+
+def contact_sheet(frames: list[np.ndarray], labels: list[str], columns: int = 9, scale: float = 0.25) -> np.ndarray:
+    """A grid of downscaled frames, each labelled."""
+    h, w = frames[0].shape[:2]
+    size = (int(w * scale), int(h * scale))
+    tiles = [label(cv2.resize(f, size, interpolation=cv2.INTER_AREA), t) for f, t in zip(frames, labels)]
+    rows = int(np.ceil(len(tiles) / columns))
+    blank = np.zeros_like(tiles[0])
+    tiles += [blank] * (rows * columns - len(tiles))
+    return np.vstack([np.hstack(tiles[r * columns:(r + 1) * columns]) for r in range(rows)])
+
+
+def save_png(path: Path, rgb: np.ndarray) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if not cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)):
+        raise OSError(f"could not write {path}")
+    return path

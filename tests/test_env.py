@@ -1,0 +1,101 @@
+"""End-to-end checks of the scene: build, reset, render, step, as a user of the env would check them."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ood_bench.episode import COKE_CAN_ORIENTATIONS, EpisodeSpec, PlacedObject, coke_can_episode
+from ood_bench.scene import TABLE_TOP_Z
+
+pytestmark = pytest.mark.slow
+PROBES = json.loads((Path(__file__).resolve().parents[2] / "shared" / "reference" / "controller_probes.json").read_text()) \
+    if (Path(__file__).resolve().parents[2] / "shared" / "reference" / "controller_probes.json").exists() else None
+SETTLE = {"horizontal": "opened_coke_can horizontal (lr_switch)", "vertical": "opened_coke_can vertical (laid_vertically)",
+          "standing": "opened_coke_can standing (upright)"}
+
+
+def segmentation(env, obs):
+    return obs["sensor_data"]["overhead_camera"]["segmentation"][0, ..., 0].cpu().numpy()
+
+
+@pytest.mark.parametrize("orientation", list(COKE_CAN_ORIENTATIONS))
+def test_overlay_keeps_robot_and_object_and_replaces_the_table(env, orientation, output_dir):
+    obs, _ = env.reset(options={"episode": coke_can_episode(orientation, (-0.235, 0.20))})
+    rgb = env.overhead_rgb(obs)
+    assert rgb.shape == (512, 640, 3) and rgb.dtype == np.uint8
+    seg = segmentation(env, obs)
+    target = np.isin(seg, env.target.per_scene_id.numpy())
+    table = np.isin(seg, env.table.per_scene_id.numpy())
+    robot = np.isin(seg, np.concatenate([link.per_scene_id.numpy() for link in env.agent.robot.get_links()]))
+    assert target.sum() > 500 and table.sum() > 10000 and robot.sum() > 500
+    overlay = env._overlay
+    assert np.array_equal(rgb[table], overlay[table])  # table pixels are the real photo
+    assert np.abs(rgb[target].astype(int) - overlay[target].astype(int)).mean() > 20  # the can is rendered
+    assert np.abs(rgb[robot].astype(int) - overlay[robot].astype(int)).mean() > 20  # so is the robot
+    from ood_bench.preview import save_png
+
+    save_png(output_dir / f"observation_coke_can_{orientation}.png", rgb)
+
+
+@pytest.mark.parametrize("orientation", list(COKE_CAN_ORIENTATIONS))
+def test_coke_can_settles_at_simplers_height(env, orientation):
+    if PROBES is None:
+        pytest.skip("../shared/reference/controller_probes.json is not beside the checkout")
+    env.reset(options={"episode": coke_can_episode(orientation, (-0.2925, 0.31))})
+    expected = PROBES["settled_object_height_above_table_top_m"][SETTLE[orientation]]
+    assert env.target_height_after_settle - TABLE_TOP_Z == pytest.approx(expected, abs=1.5e-3)
+
+
+def test_initial_tcp_pose_in_base_frame(env):
+    env.reset(options={"episode": coke_can_episode("horizontal", (-0.235, 0.2))})
+    tcp = env.agent.tcp_pose_at_base()
+    np.testing.assert_allclose(tcp.p, [0.43938, -0.21842, 0.96187], atol=1e-3)
+    q, ref = np.asarray(tcp.q), np.array([0.16012, -0.60385, 0.78017, -0.0325])
+    assert abs(abs(np.dot(q, ref)) - 1) < 1e-5
+
+
+def test_camera_matches_simpler(env):
+    cam = env._sensors["overhead_camera"]
+    params = env.get_sensor_params()["overhead_camera"]
+    np.testing.assert_allclose(params["intrinsic_cv"][0].numpy(), [[425, 0, 320], [0, 425, 256], [0, 0, 1]], atol=1e-4)
+    pose = cam.camera.global_pose
+    np.testing.assert_allclose(np.ravel(pose.raw_pose.numpy())[:3], [0.2040, 0.2004, 1.2924], atol=2e-3)
+
+
+def test_same_spec_gives_the_same_episode(env):
+    spec = EpisodeSpec(target=PlacedObject("tomato_soup_can", (-0.12, 0.42)), robot_texture="recolor_cabinet_visual_matching_1")
+    poses = []
+    for _ in range(2):
+        env.reset(options={"episode": spec})
+        for _ in range(2):
+            env.step(np.array([0.02, 0.0, -0.01, 0.0, 0.0, 0.05, 0.3]))
+        poses.append((env.settled_poses["tomato_soup_can"].copy(), env.agent.px.get_qpos().copy()))
+    np.testing.assert_allclose(poses[0][0], poses[1][0], atol=1e-6)
+    np.testing.assert_allclose(poses[0][1], poses[1][1], atol=1e-6)
+
+
+@pytest.mark.parametrize("target", ["pear", "mustard_bottle", "tomato_soup_can"])
+def test_ood_targets_rest_in_their_canonical_pose(env, target):
+    env.reset(options={"episode": EpisodeSpec(target=PlacedObject(target, (-0.235, 0.2)))})
+    pose = env.settled_poses[target]
+    # tilt = angle between the object's settled z axis and the world z axis
+    w, x, y, z = pose[3:]
+    z_axis_z = 1 - 2 * (x * x + y * y)
+    assert np.degrees(np.arccos(np.clip(z_axis_z, -1, 1))) < 10
+    assert pose[2] - TABLE_TOP_Z == pytest.approx(env.object_half_extents[target][2], abs=0.01)
+
+
+def test_gym_make_from_another_project():
+    import gymnasium as gym
+
+    env = gym.make("ood_bench:OodBench-PickCokeCanVertical-v0")
+    try:
+        obs, info = env.reset(seed=0)
+        assert env.unwrapped.episode.orientation == "vertical"
+        obs, reward, terminated, truncated, info = env.step(np.zeros(7))
+        assert set(info) >= {"is_grasped", "consecutive_grasp", "lifted_object", "lifted_object_significantly", "success"}
+        assert gym.spec("OodBench-PickCokeCanVertical-v0").max_episode_steps == 80
+    finally:
+        env.close()
