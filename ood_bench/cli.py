@@ -136,11 +136,11 @@ def cmd_preview(args) -> int:
         items, _ = _select(args)
     frames = preview.first_frames(items, log=(lambda m: print(m, file=sys.stderr)) if len(items) > 1 else None)
     if len(items) == 1:
-        out = preview.save_png(Path(args.out or f"{items[0].id.replace('/', '__')}.png"), frames[0])
+        out = preview.save_image(Path(args.out or f"{items[0].id.replace('/', '__')}.png"), frames[0])
     else:
-        sheet = preview.contact_sheet(frames, [e.id.split("/", 1)[-1] for e in items], columns=args.columns,
+        sheet = preview.contact_sheet(frames, [preview.short_label(e.id) for e in items], columns=args.columns,
                                       scale=args.scale)
-        out = preview.save_png(Path(args.out or f"{args.suite}_contact_sheet.png"), sheet)
+        out = preview.save_image(Path(args.out or f"{args.suite}_contact_sheet.png"), sheet)
     print(out)
     return 0
 
@@ -220,7 +220,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("preview", help="render the first frame of an episode, or a contact sheet of a selection")
     p.add_argument("episode", nargs="?", help="episode id, e.g. single/pear/004")
     _selection_arguments(p, "ood")
-    p.add_argument("--out", help="PNG path")
+    p.add_argument("--out", help="image path (.png or .jpg)")
     p.add_argument("--columns", type=int, default=9)
     p.add_argument("--scale", type=float, default=0.25)
     p.set_defaults(func=cmd_preview)

@@ -29,6 +29,14 @@ def first_frames(episodes: list[Episode], env=None, log=None) -> list[np.ndarray
     return frames
 
 
+def short_label(episode_id: str) -> str:
+    """'distractor/mustard_bottle/012' -> 'D mustard 012', 'horizontal/042' -> 'horizontal 042'."""
+    parts = episode_id.split("/")
+    if len(parts) == 3:
+        return f"{parts[0][0].upper()} {parts[1].split('_')[0]} {parts[2]}"
+    return " ".join(parts)
+
+
 def label(frame: np.ndarray, text: str) -> np.ndarray:
     out = frame.copy()
     for color, width in (((0, 0, 0), 3), ((255, 255, 255), 1)):
@@ -47,7 +55,8 @@ def contact_sheet(frames: list[np.ndarray], labels: list[str], columns: int = 9,
     return np.vstack([np.hstack(tiles[r * columns:(r + 1) * columns]) for r in range(rows)])
 
 
-def save_png(path: Path, rgb: np.ndarray) -> Path:
+def save_image(path: Path, rgb: np.ndarray) -> Path:
+    """Write RGB as PNG or JPEG (by the file extension)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     if not cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)):

@@ -276,12 +276,16 @@ def run(config: RunConfig, log=print) -> RunSummary:
                     **outcome, versions=versions, render_backend=backend, max_steps=config.max_steps,
                     finished_at=datetime.now(timezone.utc).isoformat(timespec="seconds"))
 
+    preflight(pending)
+    serial = config.workers <= 1 or len(pending) <= 1
+    env = policy = None
+    if serial and pending:  # build before the progress bar, so that a bad setting fails cleanly
+        env, policy = _build(config.policy, config.checkpoint, config.policy_overrides)
     bar = _progress(len(config.episodes), len(config.episodes) - len(pending), config.progress)
     by_id = {e.id: e for e in pending}
     try:
-        if config.workers <= 1 or len(pending) <= 1:
+        if serial:
             if pending:
-                env, policy = _build(config.policy, config.checkpoint, config.policy_overrides)
                 try:
                     for episode in pending:
                         outcome = rollout(env, policy, episode, config.max_steps, video_dir)
@@ -314,6 +318,19 @@ def run(config: RunConfig, log=print) -> RunSummary:
         store.finalize(order=[e.id for e in config.episodes])
     return RunSummary(config.folder, len(config.episodes), len(config.episodes) - len(pending), len(pending),
                       successes, errors, time.perf_counter() - started)
+
+
+def preflight(episodes: list[Episode]) -> None:
+    """Fail fast (one line naming the fix) if an asset the episodes need is missing from the cache."""
+    from . import assets, objects, robot, scene
+
+    if not episodes:
+        return
+    assets.raw_file(assets.SIMPLER_REPO, scene.OVERLAY_PATH)
+    for texture in {e.robot_texture for e in episodes}:
+        assets.raw_file(assets.SIMPLER_REPO, robot.urdf_relative_path(texture))
+    for object_id in {o for e in episodes for o in e.spec.object_ids}:
+        objects.get(object_id).files()
 
 
 def _progress(total: int, initial: int, enabled: bool):

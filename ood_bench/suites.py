@@ -72,6 +72,7 @@ def suite_names() -> list[str]:
     return list(data["suites"]) + list(data["groups"])
 
 
+@lru_cache(maxsize=None)
 def prompt_name(object_id: str) -> str:
     catalogue = yaml.safe_load((paths.SCENES_DIR / "objects.yaml").read_text())["objects"]
     return catalogue[object_id]["prompt"]
@@ -123,13 +124,18 @@ def _ood_episodes(name: str, spec: dict) -> list[Episode]:
 
 def episodes(suite: str) -> list[Episode]:
     """Every episode of a suite (or a group of suites), in order."""
+    return list(_episodes(suite))
+
+
+@lru_cache(maxsize=None)
+def _episodes(suite: str) -> tuple[Episode, ...]:
     data = suites_file()
     if suite in data["groups"]:
-        return [e for member in data["groups"][suite] for e in episodes(member)]
+        return tuple(e for member in data["groups"][suite] for e in _episodes(member))
     if suite not in data["suites"]:
         raise SuiteError(f"unknown suite {suite!r}; known: {', '.join(suite_names())}")
     spec = data["suites"][suite]
-    return _coke_can_episodes(suite, spec) if spec["kind"] == "coke_can" else _ood_episodes(suite, spec)
+    return tuple(_coke_can_episodes(suite, spec) if spec["kind"] == "coke_can" else _ood_episodes(suite, spec))
 
 
 def filter_episodes(items: list[Episode], target: str | None = None, robot_texture: str | None = None,
@@ -154,10 +160,13 @@ def filter_episodes(items: list[Episode], target: str | None = None, robot_textu
     return out
 
 
+@lru_cache(maxsize=1)
+def _index() -> dict[str, Episode]:
+    return {e.id: e for suite in suites_file()["suites"] for e in _episodes(suite)}
+
+
 def find_episode(episode_id: str) -> Episode:
-    for suite in suites_file()["suites"]:
-        if episode_id.startswith(suite + "/") or episode_id.split("/")[0] == suites_file()["suites"][suite].get("setting"):
-            for e in episodes(suite):
-                if e.id == episode_id:
-                    return e
-    raise SuiteError(f"unknown episode {episode_id!r}")
+    try:
+        return _index()[episode_id]
+    except KeyError:
+        raise SuiteError(f"unknown episode {episode_id!r}; ids look like horizontal/042 or distractor/pear/017") from None

@@ -34,9 +34,9 @@ def test_overlay_keeps_robot_and_object_and_replaces_the_table(env, orientation,
     assert np.array_equal(rgb[table], overlay[table])  # table pixels are the real photo
     assert np.abs(rgb[target].astype(int) - overlay[target].astype(int)).mean() > 20  # the can is rendered
     assert np.abs(rgb[robot].astype(int) - overlay[robot].astype(int)).mean() > 20  # so is the robot
-    from ood_bench.preview import save_png
+    from ood_bench.preview import save_image
 
-    save_png(output_dir / f"observation_coke_can_{orientation}.png", rgb)
+    save_image(output_dir / f"observation_coke_can_{orientation}.png", rgb)
 
 
 @pytest.mark.parametrize("orientation", list(COKE_CAN_ORIENTATIONS))

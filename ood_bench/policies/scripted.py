@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from .base import Policy
+from .base import Policy, _jsonable
 
 DEFAULTS: dict[str, Any] = dict(
     hover_m=0.08,  # approach this far above the grasp point before descending
@@ -36,7 +36,8 @@ DEFAULTS: dict[str, Any] = dict(
     table_clearance_m=0.012,  # ... but this far above its bottom at least ...
     palm_clearance_m=0.075,  # ... and at most this far below its top (the palm sits ~8.7 cm above the TCP)
     grasp_offset_m=[0.0, 0.0],  # TCP offset from the target's centre (base frame x, y) ...
-    tilt_compensation_m=0.03,  # ... plus this times the approach axis' horizontal part
+    tilt_compensation_m=0.03,  # ... plus this times the approach axis' horizontal part ...
+    object_in_tool_m=[0.0, 0.0],  # ... so that the target's centre lands here in the TCP's x, y axes
     yaw_axis="tool",  # "tool": turn about the gripper's approach axis; "base": about the vertical
     turn_sign="auto",  # for a 90-degree turn: "auto" (from the target's side), "+" or "-"
     width_tie_m=0.004,  # closing directions this close to the narrowest count as equally narrow
@@ -121,6 +122,7 @@ class ScriptedPolicy(Policy):
         self.palm_clearance = float(c["palm_clearance_m"])
         self.grasp_offset = np.asarray(c["grasp_offset_m"], dtype=np.float64).reshape(2)
         self.tilt_compensation = float(c["tilt_compensation_m"])
+        self.object_in_tool = np.asarray(c["object_in_tool_m"], dtype=np.float64).reshape(2)
         self.yaw_axis = str(c["yaw_axis"])
         self.turn_sign = str(c["turn_sign"])
         self.width_tie = float(c["width_tie_m"])
@@ -155,7 +157,7 @@ class ScriptedPolicy(Policy):
         self.yaw = 0.0
 
     def describe(self) -> dict:
-        return {**super().describe(), **self.params, "name": self.name, "adapter": "scripted"}
+        return {**_jsonable(self.params), **super().describe(), "name": self.name, "adapter": "scripted"}
 
     # ------------------------------------------------------------------ planning
     def _closing_angle(self, rotation: np.ndarray) -> float:
@@ -210,6 +212,8 @@ class ScriptedPolicy(Policy):
         # the fingers close a few cm above the TCP along the (tilted) approach axis: shift the TCP so that the
         # point where they meet is above the target's centre, plus a fixed offset in the base frame
         grasp[:2] += self.grasp_offset + self.tilt_compensation * self.goal_rotation[:2, 2]
+        # and where the target's centre should be in the gripper's own x (across the fingers) and y (closing) axes
+        grasp[:2] -= self.goal_rotation[:2, :2] @ self.object_in_tool
         bottom, top = target[2] - half_height, target[2] + half_height
         z = grasp[2] - self.grasp_depth
         z = max(z, top - self.palm_clearance)

@@ -1,0 +1,137 @@
+"""`ood-bench run` end to end: killed and resumed, parallel, remote, and then `ood-bench table`."""
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import pytest
+
+from cliutil import TESTS, ood_bench
+
+pytestmark = pytest.mark.slow
+SLICE = ["single/pear/004", "single/tomato_soup_can/004", "horizontal/012"]
+OUTCOME = ("episode_id", "success", "grasped", "consecutive_grasp", "lifted", "n_lift_significant", "steps", "error",
+           "target", "setting", "robot_texture", "obj_x", "obj_y", "prompt")
+
+
+def records_of(folder):
+    return [json.loads(line) for line in (folder / "records.jsonl").read_text().splitlines() if line.strip()]
+
+
+def outcomes(folder):
+    return sorted(tuple(r[k] for k in OUTCOME) for r in records_of(folder))
+
+
+def run_cmd(results, *extra):
+    return ["run", "--suite", "all", "--episodes", *SLICE, "--results-dir", results, "--quiet", *extra]
+
+
+@pytest.fixture(scope="module")
+def clean_run(tmp_path_factory):
+    results = tmp_path_factory.mktemp("clean")
+    proc = ood_bench(*run_cmd(results, "--run-name", "clean"))
+    assert proc.returncode == 0, proc.stderr
+    return results / "clean"
+
+
+def test_clean_run_records_every_field(clean_run):
+    records = records_of(clean_run)
+    assert [r["episode_id"] for r in records] == SLICE
+    for r in records:
+        for key in ("run_id", "policy", "policy_config", "suite", "episode_id", "target", "orientation", "obj_x", "obj_y",
+                    "robot_texture", "distractor_ids", "prompt", "success", "grasped", "consecutive_grasp", "lifted",
+                    "n_lift_significant", "steps", "seconds", "error", "versions", "seed", "render_backend"):
+            assert key in r, key
+        assert r["policy"] == "scripted" and r["error"] == "" and r["steps"] == 80
+    assert (clean_run / "records.parquet").exists() and (clean_run / "run.json").exists()
+
+
+def test_killed_run_resumes_without_duplicates_or_losses(tmp_path, clean_run):
+    cmd = [sys.executable, "-m", "ood_bench.cli", *map(str, run_cmd(tmp_path, "--run-name", "killed"))]
+    env = {**os.environ, "PYTHONPATH": str(TESTS)}
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    records = tmp_path / "killed" / "records.jsonl"
+    deadline = time.time() + 600
+    while time.time() < deadline and not (records.exists() and records.read_text().count("\n") >= 1):
+        time.sleep(0.2)
+    os.kill(proc.pid, signal.SIGKILL)  # mid-run: one episode recorded, the next one half done
+    proc.wait()
+    assert len(records_of(tmp_path / "killed")) == 1
+    resumed = ood_bench(*run_cmd(tmp_path, "--run-name", "killed"))
+    assert resumed.returncode == 0, resumed.stderr
+    assert "2 run now, 1 recorded before" in resumed.stdout
+    ids = [r["episode_id"] for r in records_of(tmp_path / "killed")]
+    assert sorted(ids) == sorted(SLICE) and len(ids) == len(set(ids))
+    assert outcomes(tmp_path / "killed") == outcomes(clean_run)
+    again = ood_bench(*run_cmd(tmp_path, "--run-name", "killed"))  # nothing left to do
+    assert "0 run now, 3 recorded before" in again.stdout
+
+
+def test_parallel_workers_give_the_same_records(tmp_path, clean_run):
+    proc = ood_bench(*run_cmd(tmp_path, "--run-name", "parallel", "--workers", "2"))
+    assert proc.returncode == 0, proc.stderr
+    assert outcomes(tmp_path / "parallel") == outcomes(clean_run)
+
+
+def test_table_prints_the_expected_rows(clean_run):
+    proc = ood_bench("table", "--results-dir", clean_run.parent, "--tables", "II,III,I")
+    assert proc.returncode == 0, proc.stderr
+    records = {r["episode_id"]: r for r in records_of(clean_run)}
+    pear = "1.000" if records["single/pear/004"]["success"] else "0.000"
+    row = next(line for line in proc.stdout.splitlines() if line.startswith("| Scripted"))
+    assert f"{pear} [" in row and "n=1" in row
+    assert "Table I" in proc.stdout or "in-domain" in proc.stdout.lower()
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def start_server(port):
+    server = subprocess.Popen([sys.executable, "-m", "ood_bench.cli", "serve", "--policy", "scripted", "--port", str(port)],
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    assert "serving scripted" in server.stdout.readline()
+    return server
+
+
+def test_remote_policy_gives_the_same_records(tmp_path, clean_run):
+    port = free_port()
+    server = start_server(port)
+    try:
+        proc = ood_bench(*run_cmd(tmp_path, "--run-name", "remote", "--policy", f"remote://127.0.0.1:{port}"))
+        assert proc.returncode == 0, proc.stderr
+        assert outcomes(tmp_path / "remote") == outcomes(clean_run)
+    finally:
+        server.kill()
+        server.wait()
+
+
+def test_dropped_server_fails_the_remaining_episodes_not_the_run(tmp_path):
+    port = free_port()
+    server = start_server(port)
+    cmd = [sys.executable, "-m", "ood_bench.cli", *map(str, run_cmd(tmp_path, "--run-name", "dropped", "--policy",
+                                                                  f"remote://127.0.0.1:{port}"))]
+    run = subprocess.Popen(cmd, env={**os.environ, "PYTHONPATH": str(TESTS)}, stdout=subprocess.PIPE,
+                           stderr=subprocess.PIPE, text=True)
+    records = tmp_path / "dropped" / "records.jsonl"
+    try:
+        deadline = time.time() + 600
+        while time.time() < deadline and not (records.exists() and records.read_text().count("\n") >= 1):
+            time.sleep(0.2)
+    finally:
+        server.kill()  # the GPU box goes away mid-run
+        server.wait()
+    out, err = run.communicate(timeout=600)
+    assert run.returncode == 0, err
+    got = records_of(tmp_path / "dropped")
+    assert [r["episode_id"] for r in got] == SLICE
+    assert got[0]["error"] == ""
+    for r in got[1:]:
+        assert r["error"].startswith("policy:") and f"127.0.0.1:{port}" in r["error"], r["error"]
+        assert r["success"] is False
