@@ -34,17 +34,25 @@ DEFAULTS: dict[str, Any] = dict(
     squeeze_while_lifting=True,  # keep commanding +1 while lifting
     grasp_depth_m=0.015,  # TCP this far below the target's centre ...
     table_clearance_m=0.012,  # ... but this far above its bottom at least ...
-    palm_clearance_m=0.075,  # ... and at most this far below its top (the palm sits ~8.7 cm above the TCP)
+    palm_clearance_m=0.085,  # ... and at most this far below its top (the palm sits ~8.7 cm above the TCP)
     grasp_offset_m=[0.0, 0.0],  # TCP offset from the target's centre (base frame x, y) ...
     tilt_compensation_m=0.03,  # ... plus this times the approach axis' horizontal part ...
-    object_in_tool_m=[0.0, 0.0],  # ... so that the target's centre lands here in the TCP's x, y axes
+    object_in_tool_m=[-0.01, 0.0],  # ... so that the target's centre lands here in the TCP's x, y axes
+    pitch_base_rad=0.0,  # tilt the approach axis forward (about base y) by this ...
+    pitch_max_rad=0.0,  # ... plus up to this much more ...
+    pitch_x0_m=0.5,  # ... growing linearly from this base-frame target x ...
+    pitch_gain=5.0,  # ... at this rate (1/m) up to pitch_max_rad
     yaw_axis="tool",  # "tool": turn about the gripper's approach axis; "base": about the vertical
     turn_sign="auto",  # for a 90-degree turn: "auto" (from the target's side), "+" or "-"
     width_tie_m=0.004,  # closing directions this close to the narrowest count as equally narrow
     approach_steps=30,  # at most, per attempt
     descend_steps=12,  # at most, per attempt
-    lift_check_steps=5,  # after this many lift steps, an object not lifted by lift_check_m means a retry
-    lift_check_m=0.008,
+    lift_check_steps=8,  # after this many lift steps, an object not lifted by lift_check_m means a retry ...
+    lift_check_m=0.01,
+    empty_check_steps=2,  # ... and so do fingers closed on nothing after this many
+    empty_finger_qpos=1.0,  # mean finger joint position above which the gripper holds nothing
+    stall_motion_m=0.002,  # a command that moves the TCP less than this has stalled (IK failure)
+    stall_hover_drop_m=0.03,  # on a stall while approaching, come in this much lower
     success_height_m=0.025,  # object this high above where it settled ...
     success_steps=7,  # ... for this many steps: done, hold still
     retry=True,
@@ -80,6 +88,11 @@ def matrix_to_rotvec(m: np.ndarray) -> np.ndarray:
 def rot_z(theta: float) -> np.ndarray:
     c, s = np.cos(theta), np.sin(theta)
     return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+def rot_y(theta: float) -> np.ndarray:
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
 
 
 def horizontal_extents(rotation: np.ndarray, half_extents) -> np.ndarray:
@@ -123,6 +136,10 @@ class ScriptedPolicy(Policy):
         self.grasp_offset = np.asarray(c["grasp_offset_m"], dtype=np.float64).reshape(2)
         self.tilt_compensation = float(c["tilt_compensation_m"])
         self.object_in_tool = np.asarray(c["object_in_tool_m"], dtype=np.float64).reshape(2)
+        self.pitch_base = float(c["pitch_base_rad"])
+        self.pitch_max = float(c["pitch_max_rad"])
+        self.pitch_x0 = float(c["pitch_x0_m"])
+        self.pitch_gain = float(c["pitch_gain"])
         self.yaw_axis = str(c["yaw_axis"])
         self.turn_sign = str(c["turn_sign"])
         self.width_tie = float(c["width_tie_m"])
@@ -134,6 +151,10 @@ class ScriptedPolicy(Policy):
         self.retry = bool(c["retry"])
         self.retry_min_steps_left = int(c["retry_min_steps_left"])
         self.release_steps = int(c["release_steps"])
+        self.empty_check_steps = int(c["empty_check_steps"])
+        self.empty_finger_qpos = float(c["empty_finger_qpos"])
+        self.stall_motion = float(c["stall_motion_m"])
+        self.stall_hover_drop = float(c["stall_hover_drop_m"])
         self.retry_hover = float(c["retry_hover_m"])
         self.episode_steps = int(c["episode_steps"])
         if self.yaw_axis not in ("tool", "base"):
@@ -155,6 +176,11 @@ class ScriptedPolicy(Policy):
         self.hold_goal = None
         self.lifted_steps = 0
         self.yaw = 0.0
+        self.reference_rotation = None
+        self.hover_now = self.hover
+        self.descend_stalls = 0
+        self._previous = None
+        self._last_arm = np.zeros(6)
 
     def describe(self) -> dict:
         return {**_jsonable(self.params), **super().describe(), "name": self.name, "adapter": "scripted"}
@@ -174,6 +200,12 @@ class ScriptedPolicy(Policy):
         target = np.asarray(state["target_pose_at_base"], dtype=np.float64)
         half = np.asarray(state["target_half_extents"], dtype=np.float64)
         obj_rotation = quat_to_matrix(target[3:7])
+        if self.reference_rotation is None:
+            self.reference_rotation = tcp_rotation.copy()  # the robot's initial gripper orientation
+        # pitch the approach axis forward for far targets: keeps the wrist off its joint limit
+        pitch = -float(np.clip(self.pitch_gain * (target[0] - self.pitch_x0), 0.0, 1.0)) * self.pitch_max
+        pitch -= self.pitch_base
+        tcp_rotation = rot_y(pitch) @ self.reference_rotation
         current = self._closing_angle(tcp_rotation)
         # candidate closing directions, as turns from the current one (modulo pi)
         turns = np.deg2rad(np.arange(-90, 90, 2.5))
@@ -237,32 +269,48 @@ class ScriptedPolicy(Policy):
     def _rotation_error(self, tcp_rotation) -> float:
         return float(np.linalg.norm(matrix_to_rotvec(self.goal_rotation @ tcp_rotation.T)))
 
+    def _stalled(self, tcp_pos, tcp_rotation, arm) -> bool:
+        """The last command moved nothing although it asked for motion (IK failed, e.g. at a joint limit)."""
+        if self._previous is None:
+            return False
+        moved = np.linalg.norm(tcp_pos - self._previous[0])
+        turned = np.linalg.norm(matrix_to_rotvec(tcp_rotation @ self._previous[1].T))
+        asked = np.linalg.norm(arm[:3]) > 0.01 or np.linalg.norm(arm[3:6]) > 0.05
+        return bool(asked and moved < self.stall_motion and turned < 0.01)
+
     def act(self, observation: dict) -> np.ndarray:
         state = observation["state"]
         tcp = np.asarray(state["tcp_pose_at_base"], dtype=np.float64)
         tcp_pos, tcp_rotation = tcp[:3], quat_to_matrix(tcp[3:7])
-        if "step" in observation and observation["step"] is not None:
+        if observation.get("step") is not None:
             self.steps = int(observation["step"])
         steps_left = self.episode_steps - self.steps
         height = float(np.asarray(state["target_pose"], dtype=np.float64)[2] - float(state["target_height_after_settle"]))
+        fingers = np.asarray(state.get("finger_qpos", [0.0, 0.0]), dtype=np.float64).reshape(-1)
+        empty = float(np.mean(fingers)) > self.empty_finger_qpos  # closed on nothing
         if self.grasp_point is None:
             self._plan_grasp(state, tcp_rotation)
+            self.hover_now = self.hover
+        stalled = self._stalled(tcp_pos, tcp_rotation, self._last_arm) if self.phase in ("approach", "descend") else False
         self.phase_steps += 1
         gripper = 0.0
-        hover = self.hover if self.attempts == 0 else self.retry_hover
         if self.phase == "approach":
             self._set_grasp_point(state)  # follow the target until the gripper goes down
+            if stalled:  # a pose high above a far target can be out of reach: come in lower
+                self.hover_now = max(0.0, self.hover_now - self.stall_hover_drop)
             horizontal = np.linalg.norm(self.grasp_point[:2] - tcp_pos[:2])
-            goal = self.grasp_point + np.array([0.0, 0.0, min(hover, self.funnel_gain * horizontal)])
+            goal = self.grasp_point + np.array([0.0, 0.0, min(self.hover_now, self.funnel_gain * horizontal)])
             arm = self._move(tcp_pos, tcp_rotation, goal)
-            near = np.linalg.norm(goal - tcp_pos) < max(2 * self.position_tolerance, 0.2 * hover)
+            near = np.linalg.norm(goal - tcp_pos) < max(2 * self.position_tolerance, 0.2 * self.hover_now)
             if (near and self._rotation_error(tcp_rotation) < self.rotation_tolerance) \
                     or self.phase_steps >= self.phase_limits["approach"]:
                 self._next("descend")
         elif self.phase == "descend":
             arm = self._move(tcp_pos, tcp_rotation, self.grasp_point)
+            if stalled:
+                self.descend_stalls += 1
             if np.linalg.norm(self.grasp_point - tcp_pos) < self.position_tolerance \
-                    or self.phase_steps >= self.phase_limits["descend"]:
+                    or self.phase_steps >= self.phase_limits["descend"] or self.descend_stalls >= 2:
                 self._next("close")
         elif self.phase == "close":
             arm = np.zeros(6)
@@ -275,11 +323,12 @@ class ScriptedPolicy(Policy):
             arm[:3] = np.clip(arm[:3], -self.lift_speed, self.lift_speed)
             gripper = 1.0 if self.squeeze else 0.0
             self.lifted_steps = self.lifted_steps + 1 if height > self.success_height else 0
+            failed = (self.phase_steps >= self.empty_check_steps and empty) or \
+                     (self.phase_steps >= self.lift_check_steps and height < self.lift_check)
             if self.lifted_steps >= self.success_steps:
                 self._next("hold")
                 self.hold_goal = tcp_pos.copy()
-            elif self.retry and self.phase_steps >= self.lift_check_steps and height < self.lift_check \
-                    and steps_left >= self.retry_min_steps_left:
+            elif self.retry and failed and steps_left >= self.retry_min_steps_left:
                 self._next("release")
         elif self.phase == "release":  # open and back up, then plan again from where the object is now
             arm = self._move(tcp_pos, tcp_rotation, tcp_pos + np.array([0.0, 0.0, 0.02]))
@@ -287,13 +336,17 @@ class ScriptedPolicy(Policy):
             if self.phase_steps >= self.release_steps:
                 self.attempts += 1
                 self._plan_grasp(state, tcp_rotation)
+                self.hover_now = self.retry_hover
                 self._next("approach")
         else:  # hold
             arm = self._move(tcp_pos, tcp_rotation, self.hold_goal)
             gripper = 1.0 if self.squeeze else 0.0
         self.steps += 1
+        self._previous = (tcp_pos.copy(), tcp_rotation.copy())
+        self._last_arm = arm.copy()
         return np.concatenate([arm, [gripper]]).astype(np.float64)
 
     def _next(self, phase: str):
         self.phase = phase
         self.phase_steps = 0
+        self.descend_stalls = 0
