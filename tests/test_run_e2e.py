@@ -135,3 +135,29 @@ def test_dropped_server_fails_the_remaining_episodes_not_the_run(tmp_path):
     for r in got[1:]:
         assert r["error"].startswith("policy:") and f"127.0.0.1:{port}" in r["error"], r["error"]
         assert r["success"] is False
+
+
+def test_video_shows_every_step(tmp_path):
+    import cv2
+
+    proc = ood_bench("run", "--episodes", "single/pear/004", "--max-steps", "4", "--video", "--results-dir", tmp_path,
+                     "--run-name", "video", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    video = tmp_path / "video" / "videos" / "single__pear__004.mp4"
+    capture = cv2.VideoCapture(str(video))
+    frames = []
+    while True:
+        ok, frame = capture.read()
+        if not ok:
+            break
+        frames.append(frame)
+    assert len(frames) == 5 and frames[0].shape == (512, 640, 3)  # the first observation and one per step
+
+
+def test_preview_writes_the_first_frame(tmp_path):
+    import cv2
+
+    out = tmp_path / "pear.png"
+    proc = ood_bench("preview", "single/pear/004", "--out", out)
+    assert proc.returncode == 0, proc.stderr
+    assert cv2.imread(str(out)).shape == (512, 640, 3)
