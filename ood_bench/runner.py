@@ -327,6 +327,10 @@ def preflight(episodes: list[Episode]) -> None:
     if not episodes:
         return
     assets.raw_file(assets.SIMPLER_REPO, scene.OVERLAY_PATH)
+    problems = assets.verify()  # checksums of every raw file (~0.2 s)
+    if problems:
+        raise assets.AssetError(f"{len(problems)} asset file(s) missing or corrupt (first: {problems[0]}); "
+                                f"run: {assets.FIX_COMMAND}")
     for texture in {e.robot_texture for e in episodes}:
         assets.raw_file(assets.SIMPLER_REPO, robot.urdf_relative_path(texture))
     for object_id in {o for e in episodes for o in e.spec.object_ids}:

@@ -86,3 +86,18 @@ def test_failing_policies_fail_their_episode_and_the_run_goes_on(tmp_path, fault
         for r in records:
             assert reason in r["error"] and r["error"].startswith("policy:")
             assert r["success"] is False and r["steps"] == 2
+
+
+def test_corrupt_asset_names_the_fix(tmp_path):
+    import shutil
+
+    from ood_bench import paths
+
+    cache = tmp_path / "cache"
+    shutil.copytree(paths.cache_dir(), cache)
+    overlay = cache / "raw" / "simpler-env/ManiSkill2_real2sim/data/real_inpainting/google_coke_can_real_eval_1.png"
+    overlay.write_bytes(b"not a png")
+    proc = ood_bench("run", "--episodes", "single/pear/000", "--results-dir", tmp_path / "results",
+                     env={"OOD_BENCH_CACHE": str(cache)})
+    line = one_line_error(proc)
+    assert "corrupt" in line and "ood-bench assets fetch" in line
