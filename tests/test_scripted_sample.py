@@ -8,7 +8,7 @@ from ood_bench.runner import rollout
 
 pytestmark = pytest.mark.slow
 SAMPLE = ["vertical/012", "standing/056", "single/mustard_bottle/004", "distractor/tomato_soup_can/017",
-          "distractor/pear/030"]
+          "distractor/pear/029"]
 
 
 @pytest.mark.parametrize("episode_id", SAMPLE)
