@@ -38,8 +38,7 @@ def _select(args):
     items = suites.episodes(args.suite)
     selection = {}
     if args.episodes:
-        items = [suites.find_episode(e) if e not in {x.id for x in items} else next(x for x in items if x.id == e)
-                 for e in args.episodes]
+        items = [suites.find_episode(e) for e in args.episodes]
         selection["episodes"] = list(args.episodes)
     for key in ("target", "robot_texture", "position", "limit"):
         value = getattr(args, key, None)

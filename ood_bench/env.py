@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import numpy as np
 import sapien
-import sapien.physx as physx
 import torch
 from mani_skill.envs.sapien_env import BaseEnv
 from mani_skill.utils.structs.types import DefaultMaterialsConfig, SceneConfig, SimConfig
