@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/bench_env.py [--episodes 3]
 
 Prints one JSON object: time to build the env, to reset (settle + first frame), per control step with and
-without rendering, and per 80-step scripted episode.
+without rendering, and per scripted episode (the benchmark's horizon).
 """
 
 import argparse
@@ -23,7 +23,7 @@ def main():
     args = parser.parse_args()
     from ood_bench import suites
     from ood_bench.env import PickEnv
-    from ood_bench.policies.scripted import ScriptedPolicy
+    from ood_bench.policies import make_policy
     from ood_bench.runner import rollout
 
     t = time.perf_counter()
@@ -48,7 +48,7 @@ def main():
         steps_state.append(time.perf_counter() - t)
     state_env.close()
 
-    policy = ScriptedPolicy()
+    policy = make_policy("scripted")
     episode_s, successes = [], 0
     for e in episodes:
         out = rollout(env, policy, e)
@@ -62,7 +62,7 @@ def main():
         control_step_with_render_s=round(float(np.mean(steps_render)), 4),
         control_steps_per_s_with_render=round(1 / float(np.mean(steps_render)), 2),
         control_step_physics_only_s=round(float(np.mean(steps_state)), 4),
-        seconds_per_80_step_episode=round(float(np.mean(episode_s)), 2),
+        seconds_per_episode=round(float(np.mean(episode_s)), 2),
         episodes=[e.id for e in episodes], scripted_successes=successes,
     ), indent=1))
 

@@ -22,9 +22,8 @@ import numpy as np
 import yaml
 
 from . import paths
+from .errors import OodBenchError
 
-MANIFEST_PATH = paths.ASSETS_DIR / "manifest.json"
-YCB_META_DIR = paths.ASSETS_DIR / "ycb"
 RAW_URL = "https://raw.githubusercontent.com/{repo}/{commit}/{path}"
 FIX_COMMAND = "ood-bench assets fetch && ood-bench assets prepare"
 PREPARED_VERSION = 1  # bump when prepare's output changes
@@ -34,7 +33,7 @@ YCB_REPO = "elpis-lab/YCB_Dataset"
 ROBOT_DESCRIPTION = "mani_skill2_real2sim/assets/descriptions/googlerobot_description"
 
 
-class AssetError(RuntimeError):
+class AssetError(OodBenchError):
     """A needed asset is missing or corrupt; the message is one line naming the command that fixes it."""
 
 
@@ -55,8 +54,13 @@ class AssetFile:
         return (root or paths.raw_dir()) / self.repo / self.path
 
 
-def load_manifest(path: Path = MANIFEST_PATH) -> list[AssetFile]:
-    return [AssetFile(**entry) for entry in json.loads(path.read_text())["files"]]
+def manifest_path() -> Path:
+    """``assets/manifest.json``: every upstream file (repository, commit, path, size, sha256)."""
+    return paths.data_file("assets", "manifest.json")
+
+
+def load_manifest(path: Path | None = None) -> list[AssetFile]:
+    return [AssetFile(**entry) for entry in json.loads((path or manifest_path()).read_text())["files"]]
 
 
 def sha256_of(path: Path) -> str:
@@ -141,14 +145,14 @@ def raw_file(repo: str, path: str) -> Path:
 # --------------------------------------------------------------------------------------------------
 def ycb_metadata(name: str) -> dict:
     """Committed per-object metadata (``assets/ycb/<name>.yaml``)."""
-    path = YCB_META_DIR / f"{name}.yaml"
+    path = paths.data_file("assets", "ycb", f"{name}.yaml")
     if not path.exists():
-        raise AssetError(f"unknown YCB object {name!r}: no {path.relative_to(paths.REPO_ROOT)}")
+        raise AssetError(f"unknown YCB object {name!r}: no assets/ycb/{name}.yaml")
     return yaml.safe_load(path.read_text())
 
 
 def ycb_names() -> list[str]:
-    return sorted(p.stem for p in YCB_META_DIR.glob("*.yaml"))
+    return sorted(p.stem for p in paths.data_file("assets", "ycb").glob("*.yaml"))
 
 
 def _shift_obj_vertices(text: str, offset: np.ndarray) -> str:

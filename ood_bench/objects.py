@@ -9,18 +9,17 @@ from functools import lru_cache
 import numpy as np
 import yaml
 
-from . import assets, paths
+from . import assets, paths, protocol
+from .errors import OodBenchError
 
-CATALOGUE_PATH = paths.SCENES_DIR / "objects.yaml"
 SIMPLER_MODELS = "data/custom/models"
 SIMPLER_INFO = "data/custom/info_pick_custom_v0.json"
 # words SIMPLER drops from a model id to form the object's name in the instruction (CustomSceneEnv)
 _DROPPED_WORDS = {"opened", "light", "generated", "modified", "objaverse", "bridge", "baked", "v2"}
 
 
-class UnknownObject(KeyError):
-    def __str__(self):
-        return self.args[0]
+class UnknownObject(OodBenchError, KeyError):
+    """No object of that id in ``scenes/objects.yaml``."""
 
 
 def simpler_instruction_name(model_id: str) -> str:
@@ -30,7 +29,8 @@ def simpler_instruction_name(model_id: str) -> str:
 
 
 def prompt_for(object_id: str) -> str:
-    return f"pick {catalogue()[object_id].prompt}"
+    """The language instruction of an episode whose target is ``object_id``, e.g. ``"pick coke can"``."""
+    return protocol.instruction(get(object_id).prompt)
 
 
 @dataclass(frozen=True)
@@ -41,6 +41,7 @@ class ObjectModel:
     prompt: str
     kind: str
     rest_quat: tuple = (1.0, 0.0, 0.0, 0.0)
+    distractor: bool = True  # may be drawn as a distractor by scripts/generate_distractor_layouts.py
 
     def files(self) -> dict:
         """Visual mesh, collision mesh(es), half extents and density, from the asset cache."""
@@ -59,7 +60,7 @@ class ObjectModel:
 
 @lru_cache(maxsize=1)
 def _catalogue_file() -> dict:
-    return yaml.safe_load(CATALOGUE_PATH.read_text())
+    return yaml.safe_load(paths.data_file("scenes", "objects.yaml").read_text())
 
 
 @lru_cache(maxsize=1)

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-MAX_EPISODE_STEPS = 80
+from . import protocol
+
 ENTRY_POINT = "ood_bench.env:PickEnv"
 
 # id -> default kwargs of ood_bench.env.PickEnv
@@ -20,14 +21,15 @@ def register_gymnasium() -> None:
         from gymnasium.envs.registration import WrapperSpec
     except ImportError:  # a policy-only environment: nothing to register
         return
+    horizon = protocol.horizon()
     for env_id, kwargs in ENV_IDS.items():
         if env_id in gymnasium.registry:
             continue
         gymnasium.register(
-            env_id, entry_point=ENTRY_POINT, kwargs=dict(kwargs), max_episode_steps=MAX_EPISODE_STEPS,
+            env_id, entry_point=ENTRY_POINT, kwargs=dict(kwargs), max_episode_steps=horizon,
             disable_env_checker=True,  # observations are torch tensors, as in every ManiSkill env
             additional_wrappers=(WrapperSpec("MSTimeLimit", "mani_skill.utils.registration:TimeLimitWrapper",
-                                             dict(max_episode_steps=MAX_EPISODE_STEPS)),),
+                                             dict(max_episode_steps=horizon)),),
         )
 
 
@@ -36,4 +38,4 @@ def register_maniskill(env_cls) -> None:
 
     for env_id, kwargs in ENV_IDS.items():
         if env_id not in REGISTERED_ENVS:
-            register(env_id, env_cls, max_episode_steps=MAX_EPISODE_STEPS, default_kwargs=dict(kwargs))
+            register(env_id, env_cls, max_episode_steps=protocol.horizon(), default_kwargs=dict(kwargs))

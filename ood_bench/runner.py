@@ -1,9 +1,9 @@
 """Rollouts: run a policy on a suite's episodes and record one result per episode, resumably, in parallel.
 
-Each episode runs for 80 control steps (SIMPLER's TimeLimit) or until the policy predicts termination;
-its record holds SIMPLER's value of ``success`` at the last step, whether the target was ever grasped
-(and ever grasped for 5 consecutive steps), whether it was lifted at the last step, and the count of
-significantly-lifted steps. A policy that raises, returns NaN or a wrong-shaped action fails that episode
+Each episode runs for the benchmark's horizon (``scenes/suites.yaml``, SIMPLER's TimeLimit) or until the
+policy predicts termination; its record holds SIMPLER's value of ``success`` at the last step, whether the
+target was ever grasped (and ever grasped for 5 consecutive steps), whether it was lifted at the last step,
+and the count of significantly-lifted steps. A policy that raises, returns NaN or a wrong-shaped action fails that episode
 with the reason recorded; the run goes on.
 """
 
@@ -24,11 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import paths
+from . import paths, protocol
 from .records import RunError, RunStore
 from .suites import Episode
-
-MAX_STEPS = 80
 
 
 @dataclass
@@ -44,7 +42,7 @@ class RunConfig:
     overwrite: bool = False
     checkpoint: str | None = None
     policy_overrides: dict = field(default_factory=dict)
-    max_steps: int = MAX_STEPS
+    max_steps: int = field(default_factory=protocol.horizon)
     progress: bool = True
 
     @property
@@ -127,8 +125,10 @@ def _info_scalars(info: dict) -> dict:
     return out
 
 
-def rollout(env, policy, episode: Episode, max_steps: int = MAX_STEPS, video_dir: Path | None = None) -> dict:
-    """Run one episode; returns its outcome fields (success, grasped, ..., steps, seconds, error)."""
+def rollout(env, policy, episode: Episode, max_steps: int | None = None, video_dir: Path | None = None) -> dict:
+    """Run one episode (``max_steps`` control steps, by default the benchmark's horizon); returns its outcome
+    fields (success, grasped, ..., steps, seconds, error)."""
+    max_steps = protocol.horizon() if max_steps is None else max_steps
     start = time.perf_counter()
     outcome = dict(success=False, grasped=False, consecutive_grasp=False, lifted=False, n_lift_significant=0,
                    steps=0, error="")

@@ -12,9 +12,9 @@ import cv2
 import numpy as np
 import sapien
 
-from . import assets
+from . import assets, protocol
 
-TABLE_TOP_Z = 0.87
+TABLE_TOP_Z = protocol.table_height()  # scenes/suites.yaml
 TABLE_CENTER_XY = (-0.295, 0.21)  # dummy_tabletop box centre (local -0.295 + scene offset (0, -0.21)...)
 TABLE_HALF_XY = (0.63 / 2, 0.615 / 2)
 GROUND_TOP_Z = 0.017
@@ -31,7 +31,7 @@ DIRECTIONAL_LIGHTS = [  # direction, colour (SIMPLER GraspSingleInSceneEnv._setu
 
 
 def build_table_and_ground(scene):
-    """Static table box (top at 0.87 m) and floor box (top at 0.017 m); returns (table, ground)."""
+    """Static table box (top at ``TABLE_TOP_Z``) and floor box (top at 0.017 m); returns (table, ground)."""
     half_z = (TABLE_TOP_Z - GROUND_TOP_Z) / 2
     builder = scene.create_actor_builder()
     half = [TABLE_HALF_XY[0], TABLE_HALF_XY[1], half_z]

@@ -1,9 +1,10 @@
-"""Named suites: fixed, numbered lists of episode specs, read from ``scenes/``.
+"""Named suites: fixed, numbered lists of episode specs, read from ``scenes/suites.yaml``.
 
-A suite expands into episodes with stable, human-readable ids (``horizontal/042``, ``single/pear/007``,
+A suite is one setting of the benchmark (``horizontal``, ..., ``single``, ``distractor``) and expands into
+episodes with stable, human-readable ids (``horizontal/042``, ``single/pear/007``,
 ``distractor/tomato_soup_can/035``), each fully described by an ``EpisodeSpec`` plus the labels a results
-table needs (setting, target, orientation, position, robot texture, prompt). Nothing here imports the
-simulator.
+table needs (setting, target, orientation, position, robot texture, prompt). ``Setting`` tells which
+paper table a suite belongs to and how its columns are labelled. Nothing here imports the simulator.
 """
 
 from __future__ import annotations
@@ -13,17 +14,14 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-import yaml
 
-from . import paths
+from . import objects, paths, protocol
 from .episode import COKE_CAN_ORIENTATIONS, EpisodeSpec, PlacedObject
+from .errors import OodBenchError
 
-SUITES_PATH = paths.SCENES_DIR / "suites.yaml"
 
-
-class SuiteError(KeyError):
-    def __str__(self):
-        return self.args[0]
+class SuiteError(OodBenchError, KeyError):
+    """An unknown suite or episode, or a suite whose data is incomplete."""
 
 
 @dataclass(frozen=True)
@@ -32,7 +30,7 @@ class Episode:
 
     id: str
     suite: str
-    setting: str  # horizontal | vertical | standing | single | distractor
+    setting: str  # the suite it belongs to: horizontal | vertical | standing | single | distractor
     target: str
     prompt: str
     spec: EpisodeSpec
@@ -51,9 +49,39 @@ class Episode:
         )
 
 
-@lru_cache(maxsize=1)
+@dataclass(frozen=True)
+class Setting:
+    """A suite as the paper's tables see it: its table (``"I"`` or ``"II"``), header label and targets."""
+
+    name: str
+    table: str
+    label: str
+    targets: tuple[str, ...]
+
+
 def suites_file() -> dict:
-    return yaml.safe_load(SUITES_PATH.read_text())
+    return protocol.suites_file()
+
+
+def settings(table: str | None = None) -> list[Setting]:
+    """Every suite as a ``Setting`` (of one paper table when ``table`` is given), in the file's order."""
+    out = []
+    for name, spec in suites_file()["suites"].items():
+        targets = ("coke_can",) if spec["kind"] == "coke_can" else tuple(spec["targets"])
+        setting = Setting(name, str(spec["table"]), str(spec.get("label", name)), targets)
+        if table is None or setting.table == table:
+            out.append(setting)
+    return out
+
+
+def target_label(target: str) -> str:
+    """The target's label in table headers (``ood_targets.<id>.label``, else its id)."""
+    return str(suites_file()["ood_targets"].get(target, {}).get("label", target))
+
+
+def targets() -> list[str]:
+    """Every target of some suite, in the file's order."""
+    return list(dict.fromkeys(t for s in settings() for t in s.targets))
 
 
 def grid_positions(name: str) -> list[tuple[float, float]]:
@@ -71,54 +99,49 @@ def suite_names() -> list[str]:
     return list(data["suites"]) + list(data["groups"])
 
 
-@lru_cache(maxsize=None)
-def prompt_name(object_id: str) -> str:
-    catalogue = yaml.safe_load((paths.SCENES_DIR / "objects.yaml").read_text())["objects"]
-    return catalogue[object_id]["prompt"]
+def layouts_path(filename: str):
+    return paths.data_file("scenes", filename)
 
 
 @lru_cache(maxsize=4)
 def load_layouts(filename: str) -> dict:
-    path = paths.SCENES_DIR / filename
+    path = layouts_path(filename)
     if not path.exists():
         raise SuiteError(f"missing layout file scenes/{filename}; generate it with scripts/generate_distractor_layouts.py")
     return json.loads(path.read_text())
 
 
-def _coke_can_episodes(name: str, spec: dict) -> list[Episode]:
+def _grid_episodes(name: str, spec: dict, target: str, quat, orientation: str, layouts: dict | None,
+                   id_prefix: str) -> list[Episode]:
+    """The episodes of one target on the suite's grid, robot texture outer, then grid position."""
     out = []
     positions = grid_positions(spec["grid"])
-    quat = COKE_CAN_ORIENTATIONS[spec["orientation"]]
+    prompt = objects.prompt_for(target)
     for t, texture in enumerate(robot_textures()):
         for i, xy in enumerate(positions):
-            n = t * len(positions) + i
-            eid = f"{name}/{n:03d}"
-            episode = EpisodeSpec(target=PlacedObject("coke_can", xy, quat), robot_texture=texture,
-                                  orientation=spec["orientation"], episode_id=eid)
-            out.append(Episode(eid, name, spec["orientation"], "coke_can", f"pick {prompt_name('coke_can')}", episode, i))
+            eid = f"{id_prefix}/{t * len(positions) + i:03d}"
+            distractors = ()
+            if layouts is not None:
+                if eid not in layouts:
+                    raise SuiteError(f"scenes/{spec['layouts']} has no layout for {eid}")
+                distractors = tuple(PlacedObject.from_dict(d) for d in layouts[eid]["distractors"])
+            episode = EpisodeSpec(target=PlacedObject(target, xy, quat), robot_texture=texture,
+                                  orientation=orientation, distractors=distractors, episode_id=eid)
+            out.append(Episode(eid, name, name, target, prompt, episode, i))
     return out
 
 
-def _ood_episodes(name: str, spec: dict) -> list[Episode]:
+def expand(name: str, with_distractors: bool = True) -> list[Episode]:
+    """The episodes of one suite; ``with_distractors=False`` leaves out the distractors (layout generation)."""
     data = suites_file()
-    layouts = load_layouts(spec["layouts"])["episodes"] if spec.get("layouts") else {}
-    out = []
-    positions = grid_positions(spec["grid"])
-    for target in spec["targets"]:
-        quat = tuple(data["ood_targets"][target]["quat"])
-        for t, texture in enumerate(robot_textures()):
-            for i, xy in enumerate(positions):
-                n = t * len(positions) + i
-                eid = f"{spec['setting']}/{target}/{n:03d}"
-                distractors = ()
-                if spec.get("layouts"):
-                    if eid not in layouts:
-                        raise SuiteError(f"scenes/{spec['layouts']} has no layout for {eid}")
-                    distractors = tuple(PlacedObject.from_dict(d) for d in layouts[eid]["distractors"])
-                episode = EpisodeSpec(target=PlacedObject(target, xy, quat), robot_texture=texture,
-                                      orientation="canonical", distractors=distractors, episode_id=eid)
-                out.append(Episode(eid, name, spec["setting"], target, f"pick {prompt_name(target)}", episode, i))
-    return out
+    spec = data["suites"][name]
+    if spec["kind"] == "coke_can":
+        orientation = spec["orientation"]
+        return _grid_episodes(name, spec, "coke_can", COKE_CAN_ORIENTATIONS[orientation], orientation, None, name)
+    layouts = load_layouts(spec["layouts"])["episodes"] if spec.get("layouts") and with_distractors else None
+    return [e for target in spec["targets"]
+            for e in _grid_episodes(name, spec, target, tuple(data["ood_targets"][target]["quat"]), "canonical",
+                                    layouts, f"{name}/{target}")]
 
 
 def episodes(suite: str) -> list[Episode]:
@@ -133,8 +156,7 @@ def _episodes(suite: str) -> tuple[Episode, ...]:
         return tuple(e for member in data["groups"][suite] for e in _episodes(member))
     if suite not in data["suites"]:
         raise SuiteError(f"unknown suite {suite!r}; known: {', '.join(suite_names())}")
-    spec = data["suites"][suite]
-    return tuple(_coke_can_episodes(suite, spec) if spec["kind"] == "coke_can" else _ood_episodes(suite, spec))
+    return tuple(expand(suite))
 
 
 def filter_episodes(items: list[Episode], target: str | None = None, robot_texture: str | None = None,
@@ -169,3 +191,8 @@ def find_episode(episode_id: str) -> Episode:
         return _index()[episode_id]
     except KeyError:
         raise SuiteError(f"unknown episode {episode_id!r}; ids look like horizontal/042 or distractor/pear/017") from None
+
+
+def episodes_per_target(name: str) -> int:
+    """Episodes of one target in suite ``name``: grid positions x robot textures (36 in the OOD suites)."""
+    return len(grid_positions(suites_file()["suites"][name]["grid"])) * len(robot_textures())

@@ -45,4 +45,3 @@ retry: true
 retry_min_steps_left: 22  # no retry when fewer steps than this are left
 release_steps: 2  # gripper -1 (and back up) for this many steps before a retry
 retry_hover_m: 0.05
-episode_steps: 80

@@ -6,6 +6,7 @@
 #   dropped, joined with spaces; YCB ids the same way).
 # rest_quat: the pose (wxyz) the object is dropped in when it is a distractor (default identity); SIMPLER's cans
 #   stand (their long axis is model +y), as in SIMPLER's 'upright' orientation.
+# distractor: false keeps an object out of the distractor layouts (default true; the targets never are).
 # Physical material and damping are SIMPLER's for every object: friction 0.5/0.5, restitution 0,
 # linear/angular damping 0.1.
 physics: {static_friction: 0.5, dynamic_friction: 0.5, restitution: 0.0, linear_damping: 0.1, angular_damping: 0.1}
@@ -33,4 +34,5 @@ objects:
   sugar_box:       {source: ycb, model: sugar_box,       prompt: sugar box,       kind: box}
   master_chef_can: {source: ycb, model: master_chef_can, prompt: master chef can, kind: can}
   mug:             {source: ycb, model: mug,             prompt: mug,             kind: mug}
-  bleach_cleanser: {source: ycb, model: bleach_cleanser, prompt: bleach cleanser, kind: bottle}
+  bleach_cleanser: {source: ycb, model: bleach_cleanser, prompt: bleach cleanser, kind: bottle,
+                    distractor: false}  # 25 cm tall: reaches the arm's starting height

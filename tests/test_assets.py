@@ -40,7 +40,6 @@ def fake_world(tmp_path, monkeypatch):
                             sha256=hashlib.sha256(content).hexdigest()))
     manifest = tmp_path / "manifest.json"
     manifest.write_text(json.dumps({"files": entries}))
-    monkeypatch.setattr(assets, "MANIFEST_PATH", manifest)
     monkeypatch.setattr(assets, "load_manifest", lambda path=manifest: [assets.AssetFile(**e) for e in entries])
     monkeypatch.setenv(paths.ENV_CACHE, str(tmp_path / "cache"))
     return mirror

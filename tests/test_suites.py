@@ -92,5 +92,5 @@ def test_committed_layouts_meet_the_design():
 
 
 def test_layout_file_is_json_with_provenance():
-    data = json.loads((suites.paths.SCENES_DIR / "distractor_layouts.json").read_text())
+    data = json.loads(suites.layouts_path("distractor_layouts.json").read_text())
     assert "seed" in data and "generate_distractor_layouts.py" in data["about"]

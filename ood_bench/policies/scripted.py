@@ -9,7 +9,7 @@ so that the fingers close across the target's narrowest horizontal side; move ab
 turning, descend (a funnel: the lower the closer), close, and lift slowly. Each step commands the remaining
 error to the phase's goal (the controller lags its command, so a constant goal converges without
 overshoot). The object's height is watched during the lift: if it stays on the table the gripper opens,
-backs up and tries again from the object's new pose, as long as the 80-step budget allows; once it has been
+backs up and tries again from the object's new pose, as long as the episode's step budget allows; once it has been
 held up for a few steps the policy holds still.
 """
 
@@ -19,15 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from .base import Policy, _jsonable
-
-def _defaults() -> dict[str, Any]:
-    """The oracle's tunables, from policies/scripted.yaml (their one source)."""
-    from .registry import load_policy_config
-
-    return load_policy_config("scripted")
-
-
+from .. import protocol
+from .base import Policy, PolicyError, _jsonable
 
 
 def quat_to_matrix(q) -> np.ndarray:
@@ -84,8 +77,17 @@ class ScriptedPolicy(Policy):
     name = "scripted"
 
     def __init__(self, config: dict | None = None):
+        """``config``: the tunables of ``policies/scripted.yaml``, their one source (``make_policy("scripted")``)."""
         super().__init__(config)
-        c = {**_defaults(), **self.config}
+        try:
+            self._read_tunables(self.config)
+        except KeyError as err:
+            raise PolicyError(f"the scripted policy's config lacks {err.args[0]!r}; build it with "
+                              f"make_policy('scripted'), which reads policies/scripted.yaml") from None
+        self.episode_steps = protocol.horizon()
+        self.reset("")
+
+    def _read_tunables(self, c: dict) -> None:
         self.params = c
         self.hover = float(c["hover_m"])
         self.funnel_gain = float(c["funnel_gain"])
@@ -123,12 +125,10 @@ class ScriptedPolicy(Policy):
         self.stall_motion = float(c["stall_motion_m"])
         self.stall_hover_drop = float(c["stall_hover_drop_m"])
         self.retry_hover = float(c["retry_hover_m"])
-        self.episode_steps = int(c["episode_steps"])
         if self.yaw_axis not in ("tool", "base"):
-            raise ValueError(f"yaw_axis must be 'tool' or 'base', got {self.yaw_axis!r}")
+            raise PolicyError(f"yaw_axis must be 'tool' or 'base', got {self.yaw_axis!r}")
         if self.turn_sign not in ("auto", "+", "-"):
-            raise ValueError(f"turn_sign must be 'auto', '+' or '-', got {self.turn_sign!r}")
-        self.reset("")
+            raise PolicyError(f"turn_sign must be 'auto', '+' or '-', got {self.turn_sign!r}")
 
     def reset(self, instruction: str) -> None:
         self.instruction = instruction
