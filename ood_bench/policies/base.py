@@ -15,7 +15,7 @@ The observation the runner passes is a dict:
      "step": int, 0 at the first step of the episode,
      "state": dict of privileged simulator state (only the scripted policy reads it)}
 
-This module imports numpy only, so that ``import ood_bench.policies`` works in a policy-only
+This module imports numpy only (and ``ood_bench.errors``), so that ``import ood_bench.policies`` works in a policy-only
 environment.
 """
 
@@ -27,18 +27,17 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import OodBenchError
+
 ACTION_SHAPE = (7,)
 
 
-class PolicyError(RuntimeError):
+class PolicyError(OodBenchError):
     """Any failure of a policy: bad configuration, bad observation, failed inference."""
 
 
 class UnknownPolicy(PolicyError, KeyError):
     """The name matches no ``policies/<name>.yaml`` file (also a KeyError, as a lookup failure)."""
-
-    def __str__(self) -> str:  # KeyError would print the repr of its argument
-        return str(self.args[0]) if self.args else ""
 
 
 class PolicyUnavailable(PolicyError):

@@ -23,9 +23,9 @@ from typing import Any
 import numpy as np
 
 from . import conversions
-from .base import Policy, PolicyError, PolicyUnavailable, observation_rgb, one_line
-from .checkpoints import local_checkpoint, looks_like_path
+from .base import PolicyError, PolicyUnavailable, observation_rgb, one_line
 from .extras import require
+from .learned import LearnedPolicy
 from .settings import (
     as_size,
     check_choice,
@@ -33,7 +33,6 @@ from .settings import (
     check_positive_int,
     check_text,
     set_frozen,
-    settings_from_config,
 )
 
 RNG_PRESPLITS = 5  # SimplerEnv splits the initial key 5 times "to match octo server's inference seeds"
@@ -73,19 +72,19 @@ class OctoSettings:
         check_number("action_scale", self.action_scale)
 
 
-class OctoPolicy(Policy):
+class OctoPolicy(LearnedPolicy):
     """An Octo checkpoint (``OctoModel.load_pretrained``) driven like SimplerEnv drives it."""
 
     settings_class = OctoSettings
     label = "Octo"
     extra = "octo"
+    hub_prefix = "hf://"
 
     def __init__(self, config: Mapping[str, Any]) -> None:
         super().__init__(config)
-        self.settings = settings_from_config(OctoSettings, self.config)
         self._jax = require("jax", policy=self.label, extra=self.extra)
         octo_model = require("octo.model.octo_model", policy=self.label, extra=self.extra)
-        self.source = self._checkpoint_source()
+        self.source = self.checkpoint_source()
         try:
             self.model = octo_model.OctoModel.load_pretrained(self.source)
         except Exception as exc:  # hub errors (OSError), tf.io NotFoundError (an OpError), orbax errors
@@ -96,19 +95,6 @@ class OctoPolicy(Policy):
             ) from exc
         self.action_mean, self.action_std = self._action_statistics()
         self._new_episode_state()
-        self._rng = self._initial_rng()
-        self._task = None
-
-    def _checkpoint_source(self) -> str:
-        checkpoint = self.settings.checkpoint
-        path = local_checkpoint(checkpoint)
-        if path is not None:
-            return str(path)
-        if looks_like_path(checkpoint):
-            raise PolicyUnavailable(
-                f"Octo checkpoint directory {checkpoint!r} does not exist: pass --checkpoint PATH_OR_HUB_ID"
-            )
-        return checkpoint if checkpoint.startswith("hf://") else f"hf://{checkpoint}"
 
     def _action_statistics(self) -> tuple[np.ndarray, np.ndarray]:
         statistics = self.model.dataset_statistics
@@ -131,16 +117,8 @@ class OctoPolicy(Policy):
         self._history = conversions.FrameHistory(s.history)
         self._ensembler = conversions.ActionEnsembler(s.action_horizon, s.ensemble_temperature)
         self._gripper = conversions.StickyGripper(s.sticky_repeat)
-
-    def fork(self) -> OctoPolicy:
-        """A policy sharing this one's model, with its own history, ensemble, gripper and PRNG."""
-        twin = object.__new__(type(self))
-        twin.__dict__.update(self.__dict__)
-        twin._new_episode_state()
-        twin._rng = twin._initial_rng()
-        twin._task = None
-        twin._instruction = None
-        return twin
+        self._rng = self._initial_rng()
+        self._task = None
 
     # Protocol --------------------------------------------------------------------------------
 

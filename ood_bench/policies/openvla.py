@@ -18,9 +18,9 @@ from typing import Any
 import numpy as np
 
 from . import conversions
-from .base import Policy, PolicyError, PolicyUnavailable, observation_rgb, one_line
-from .checkpoints import local_checkpoint, looks_like_path
+from .base import PolicyError, PolicyUnavailable, observation_rgb, one_line
 from .extras import require
+from .learned import LearnedPolicy
 from .settings import (
     as_size,
     check_choice,
@@ -28,7 +28,6 @@ from .settings import (
     check_positive_int,
     check_text,
     set_frozen,
-    settings_from_config,
 )
 
 DTYPES = ("auto", "bfloat16", "float16", "float32")
@@ -67,7 +66,7 @@ class OpenVLASettings:
         check_choice("attn_implementation", self.attn_implementation, ATTN_IMPLEMENTATIONS)
 
 
-class OpenVLAPolicy(Policy):
+class OpenVLAPolicy(LearnedPolicy):
     """An OpenVLA-architecture checkpoint loaded with Hugging Face ``trust_remote_code``."""
 
     settings_class = OpenVLASettings
@@ -76,7 +75,6 @@ class OpenVLAPolicy(Policy):
 
     def __init__(self, config: Mapping[str, Any]) -> None:
         super().__init__(config)
-        self.settings = settings_from_config(OpenVLASettings, self.config)
         self._torch = require("torch", policy=self.label, extra=self.extra)
         transformers = require("transformers", policy=self.label, extra=self.extra)
         self._pil_image = require("PIL.Image", policy=self.label, extra=self.extra)
@@ -84,23 +82,15 @@ class OpenVLAPolicy(Policy):
         self.device = _resolve_device(self._torch, self.settings.device)
         self.dtype = _resolve_dtype(self._torch, self.settings.dtype, self.device)
         self.attn_implementation = _resolve_attn(self.settings.attn_implementation, self.device)
-        self.source = self._checkpoint_source()
+        self.source = self.checkpoint_source()  # a local directory or a Hugging Face id (HF cache or download)
         self.processor, self.model = self._load(transformers)
         self._check_unnorm_key()
+        self._new_episode_state()
+
+    def _new_episode_state(self) -> None:
         self._gripper = conversions.StickyGripper(self.settings.sticky_repeat)
 
     # Loading ---------------------------------------------------------------------------------
-
-    def _checkpoint_source(self) -> str:
-        checkpoint = self.settings.checkpoint
-        path = local_checkpoint(checkpoint)
-        if path is not None:
-            return str(path)
-        if looks_like_path(checkpoint):
-            raise PolicyUnavailable(
-                f"{self.label} checkpoint directory {checkpoint!r} does not exist: pass --checkpoint PATH_OR_HUB_ID"
-            )
-        return checkpoint  # a Hugging Face id: from the local HF cache, or downloaded
 
     def _load(self, transformers: Any) -> tuple[Any, Any]:
         # OpenVLA's remote code is written for transformers 4.40.1, where the auto class is
@@ -135,14 +125,6 @@ class OpenVLAPolicy(Policy):
                 f"unnorm_key {self.settings.unnorm_key!r} is not in the checkpoint's norm_stats "
                 f"(available: {', '.join(sorted(norm_stats))})"
             )
-
-    def fork(self) -> OpenVLAPolicy:
-        """A policy sharing this one's model and processor, with its own gripper state."""
-        twin = object.__new__(type(self))
-        twin.__dict__.update(self.__dict__)
-        twin._gripper = conversions.StickyGripper(self.settings.sticky_repeat)
-        twin._instruction = None
-        return twin
 
     # Protocol --------------------------------------------------------------------------------
 

@@ -4,7 +4,7 @@ A config's ``adapter`` field names the class that runs it: one of ``ADAPTERS`` o
 ``module:Class`` import string. The class is imported only when a policy is built, and built
 as ``cls(config)``. The name ``remote://host:port`` gives a ``RemotePolicy`` client instead.
 
-The config folder is ``policies/`` at the repository root, or ``$OOD_BENCH_POLICY_DIR``.
+The config folder is the package's ``policies/`` data folder, or ``$OOD_BENCH_POLICY_DIR``.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from typing import Any
 
 import yaml
 
+from .. import paths
 from .base import Policy, PolicyError, UnknownPolicy
 
 POLICY_DIR_ENV = "OOD_BENCH_POLICY_DIR"
@@ -34,12 +35,11 @@ REQUIRED_KEYS = ("name", "display_name", "adapter", "checkpoint", "extra")
 
 
 def policy_dir() -> Path:
-    """The folder of policy configs: ``$OOD_BENCH_POLICY_DIR`` or ``<repo>/policies``."""
+    """The folder of policy configs: ``$OOD_BENCH_POLICY_DIR`` or the package's ``policies/``."""
     override = os.environ.get(POLICY_DIR_ENV)
     if override:
         return Path(override).expanduser()
-    # <repo>/ood_bench/policies/registry.py -> <repo>/policies
-    return Path(__file__).resolve().parents[2] / "policies"
+    return paths.data_file("policies")
 
 
 def list_policies() -> list[str]:
@@ -66,6 +66,14 @@ def load_policy_config(name: str) -> dict[str, Any]:
     if config["name"] != name:
         raise PolicyError(f"{path}: name is {config['name']!r}, expected {name!r} (the file name)")
     return config
+
+
+def display_name(name: str) -> str:
+    """The name tables show for policy ``name``: its config's ``display_name``, else the name itself."""
+    try:
+        return str(load_policy_config(name)["display_name"])
+    except PolicyError:  # a remote:// policy or one without a config here
+        return name
 
 
 def adapter_class(adapter: str) -> type[Policy]:
@@ -109,7 +117,7 @@ def make_policy(name: str, checkpoint: str | None = None, **overrides: Any) -> P
     given; its checkpoint and settings belong to the server.
     """
     if name.startswith(REMOTE_PREFIX):
-        from .remote import RemotePolicy
+        from .client import RemotePolicy
 
         if checkpoint is not None:
             raise PolicyError(

@@ -19,16 +19,15 @@ from typing import Any
 import numpy as np
 
 from . import conversions
-from .base import Policy, PolicyError, PolicyUnavailable, observation_rgb, one_line
-from .checkpoints import CHECKPOINT_DIR_ENV, local_checkpoint
+from .base import PolicyError, PolicyUnavailable, observation_rgb, one_line
 from .extras import require
+from .learned import LearnedPolicy
 from .settings import (
     as_size,
     check_choice,
     check_number,
     check_text,
     set_frozen,
-    settings_from_config,
 )
 
 
@@ -56,30 +55,24 @@ class RT1XSettings:
         check_number("action_scale", self.action_scale)
 
 
-class RT1XPolicy(Policy):
+class RT1XPolicy(LearnedPolicy):
     """RT-1 / RT-1-X from a SavedModel directory, e.g. ``rt_1_x_tf_trained_for_002272480_step``."""
 
     settings_class = RT1XSettings
     label = "RT-1-X"
     extra = "rt1"
+    hub_prefix = None  # a local SavedModel directory only
+    checkpoint_hint = "download it from the Open X-Embodiment release (see SimplerEnv's README)"
 
     def __init__(self, config: Mapping[str, Any]) -> None:
         super().__init__(config)
-        self.settings = settings_from_config(RT1XSettings, self.config)
         require("tensorflow", policy=self.label, extra=self.extra)
         hub = require("tensorflow_hub", policy=self.label, extra=self.extra)
         py_tf_eager_policy = require("tf_agents.policies.py_tf_eager_policy", policy=self.label, extra=self.extra)
         self._specs = require("tf_agents.specs", policy=self.label, extra=self.extra)
         self._time_step = require("tf_agents.trajectories.time_step", policy=self.label, extra=self.extra)
 
-        path = local_checkpoint(self.settings.checkpoint)
-        if path is None:
-            raise PolicyUnavailable(
-                f"RT-1-X checkpoint directory {self.settings.checkpoint!r} not found: download "
-                f"{self.settings.checkpoint} from the Open X-Embodiment release (see SimplerEnv's README) "
-                f"and pass --checkpoint PATH or set {CHECKPOINT_DIR_ENV}"
-            )
-        self.source = str(path)
+        self.source = self.checkpoint_source()
         try:
             self._tfa_policy = py_tf_eager_policy.SavedModelPyTFEagerPolicy(
                 model_path=self.source, load_specs_from_pbtxt=True, use_tf_function=True
@@ -97,18 +90,13 @@ class RT1XPolicy(Policy):
                 f"({type(exc).__name__}: {one_line(exc)[:200]}): set language_encoder to a local copy "
                 f"of universal-sentence-encoder-large/5 or pre-fill TFHUB_CACHE_DIR"
             ) from exc
+        self._new_episode_state()
+
+    def _new_episode_state(self) -> None:
         self._observation: dict[str, Any] | None = None
         self._policy_state = None
         self._embedding = None
         self._terminate = False
-
-    def fork(self) -> RT1XPolicy:
-        """A policy sharing this one's SavedModel and encoder, with its own policy state."""
-        twin = object.__new__(type(self))
-        twin.__dict__.update(self.__dict__)
-        twin._observation, twin._policy_state, twin._embedding = None, None, None
-        twin._terminate, twin._instruction = False, None
-        return twin
 
     # Protocol --------------------------------------------------------------------------------
 

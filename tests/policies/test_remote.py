@@ -15,7 +15,8 @@ import pytest
 from ood_bench.policies import PolicyConnectionError, PolicyError, PolicyTimeout, PolicyUnavailable, make_policy
 from ood_bench.policies import wire
 from ood_bench.policies.registry import POLICY_DIR_ENV
-from ood_bench.policies.remote import PolicyServer, RemotePolicy, parse_remote_uri
+from ood_bench.policies.client import RemotePolicy, parse_remote_uri
+from ood_bench.policies.server import PolicyServer
 from policy_testkit import CountingPolicy, observation
 
 HERE = Path(__file__).resolve().parent
@@ -23,8 +24,8 @@ REPO = HERE.parents[1]
 
 
 @contextmanager
-def running_server(policy, **kwargs):
-    server = PolicyServer(policy, "127.0.0.1", 0, **kwargs)
+def running_server(policy):
+    server = PolicyServer(policy, "127.0.0.1", 0)
     thread = threading.Thread(target=server.serve_forever, daemon=True)
     thread.start()
     try:
@@ -132,13 +133,13 @@ def test_each_connection_has_its_own_episode_state():
         second.close()
 
 
-def test_server_by_name_builds_from_the_config(tmp_path, monkeypatch):
+def test_server_serves_a_policy_built_from_its_config(tmp_path, monkeypatch):
     monkeypatch.setenv(POLICY_DIR_ENV, str(tmp_path))
     (tmp_path / "counting.yaml").write_text(
         "name: counting\ndisplay_name: Counting\nadapter: policy_testkit:CountingPolicy\n"
         "checkpoint: null\nextra: null\ngripper: 0.25\n"
     )
-    with running_server("counting", overrides={"gripper": 0.75}) as server:
+    with running_server(make_policy("counting", gripper=0.75)) as server:
         remote = RemotePolicy(server.uri)
         assert _episode(remote, [0])[0, 6] == 0.75
         assert remote.server_description["name"] == "counting"
@@ -200,7 +201,7 @@ def test_refused_connection_raises_connection_error():
 SERVER_SCRIPT = """
 import sys
 sys.path[:0] = [{repo!r}, {here!r}]
-from ood_bench.policies.remote import serve
+from ood_bench.policies.server import serve
 from policy_testkit import CountingPolicy
 serve(CountingPolicy({{"sleep_s": 30.0}}), "127.0.0.1", 0, on_ready=lambda s: print(s.port, flush=True))
 """

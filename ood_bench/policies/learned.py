@@ -1,0 +1,62 @@
+"""The base of the adapters that load a model (RT-1-X, Octo, OpenVLA): settings, checkpoint, forks.
+
+``LearnedPolicy`` reads the adapter's settings dataclass from the config, resolves the checkpoint setting to
+a local directory or a model-hub id (with a one-line ``PolicyUnavailable`` naming the fix when it can be
+neither), and forks: a fork shares every loaded attribute (model, processor, statistics) and gets fresh
+per-episode state from ``_new_episode_state``, which is all a subclass defines for it. The remote server
+gives each connection a fork, so one model serves them all.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any, ClassVar
+
+from .base import Policy, PolicyUnavailable
+from .checkpoints import CHECKPOINT_DIR_ENV, local_checkpoint, looks_like_path
+from .settings import settings_from_config
+
+
+class LearnedPolicy(Policy):
+    """A policy whose model is loaded from ``settings.checkpoint``.
+
+    Subclasses set ``settings_class`` (a frozen dataclass with a ``checkpoint`` field), ``label`` (the
+    model's name in messages) and ``extra`` (the pip extra that installs its framework), call
+    ``super().__init__(config)`` before loading, and put every per-episode attribute in
+    ``_new_episode_state``. ``hub_prefix`` is prepended to hub ids (``None``: the checkpoint must be a local
+    directory, and ``checkpoint_hint`` says where to get one).
+    """
+
+    settings_class: ClassVar[type]
+    label: ClassVar[str]
+    extra: ClassVar[str]
+    hub_prefix: ClassVar[str | None] = ""
+    checkpoint_hint: ClassVar[str] = "pass --checkpoint PATH_OR_HUB_ID"
+
+    def __init__(self, config: Mapping[str, Any]) -> None:
+        super().__init__(config)
+        self.settings = settings_from_config(self.settings_class, self.config)
+
+    def checkpoint_source(self) -> str:
+        """The local directory ``settings.checkpoint`` names, else its hub id (with ``hub_prefix``)."""
+        checkpoint = self.settings.checkpoint
+        path = local_checkpoint(checkpoint)
+        if path is not None:
+            return str(path)
+        if self.hub_prefix is None:
+            raise PolicyUnavailable(f"{self.label} checkpoint directory {checkpoint!r} not found: "
+                                    f"{self.checkpoint_hint}, and pass --checkpoint PATH or set {CHECKPOINT_DIR_ENV}")
+        if looks_like_path(checkpoint):
+            raise PolicyUnavailable(f"{self.label} checkpoint directory {checkpoint!r} does not exist: {self.checkpoint_hint}")
+        return checkpoint if checkpoint.startswith(self.hub_prefix) else self.hub_prefix + checkpoint
+
+    def _new_episode_state(self) -> None:
+        """Create every per-episode attribute (gripper, history, PRNG, ...); ``__init__`` and ``fork`` call it."""
+
+    def fork(self) -> LearnedPolicy:
+        """A policy sharing this one's loaded model, with its own episode state."""
+        twin = object.__new__(type(self))
+        twin.__dict__.update(self.__dict__)
+        twin._instruction = None
+        twin._new_episode_state()
+        return twin
