@@ -8,6 +8,9 @@
 
 A killed run leaves at most one partial last line in records.jsonl; it is ignored (and cut off before the
 next append), and the episode it belonged to runs again. An episode is recorded at most once.
+
+Records are read only here: ``read_records`` for one run's file, ``load_records`` for every run under a
+results root (what ``ood-bench table`` shows).
 """
 
 from __future__ import annotations
@@ -18,30 +21,50 @@ from pathlib import Path
 
 import pandas as pd
 
+from .errors import OodBenchError
+
 RUN_FILE = "run.json"
 RECORDS_FILE = "records.jsonl"
+REQUIRED_COLUMNS = ("run_id", "policy", "setting", "episode_id", "target", "success", "grasped", "consecutive_grasp")
+BOOL_COLUMNS = ("success", "grasped", "consecutive_grasp")
+STR_COLUMNS = ("run_id", "policy", "setting", "episode_id", "target", "error")
+DEDUP_KEY = ["policy", "episode_id"]
 
 
-class RunError(RuntimeError):
+class RunError(OodBenchError):
     """A run cannot start or continue (e.g. its folder belongs to another run); one-line message."""
 
 
+class RecordsError(OodBenchError):
+    """Records that cannot be read or do not have the expected shape."""
+
+
 def read_records(path: Path) -> list[dict]:
-    """Complete records of a jsonl file; a trailing partial line (killed mid-write) is skipped."""
+    """Complete records of a jsonl file; a trailing partial line (killed mid-write) is skipped.
+
+    Any other line that is not a JSON object raises ``RecordsError`` naming the file and line.
+    """
+    path = Path(path)
     if not path.exists():
         return []
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        raise RecordsError(f"cannot read {path}: {e}") from e
+    lines = text.split("\n")  # the last item is "" when the file ends with a newline
     records = []
-    with open(path, "rb") as f:
-        lines = f.read().split(b"\n")
     for i, line in enumerate(lines):
         if not line.strip():
             continue
         try:
-            records.append(json.loads(line))
-        except json.JSONDecodeError:
+            record = json.loads(line)
+        except json.JSONDecodeError as e:
             if i == len(lines) - 1:  # the partial last line of a killed run
-                continue
-            raise RunError(f"{path}:{i + 1} is not a JSON record; the file was edited by hand or is corrupt")
+                break
+            raise RecordsError(f"{path}:{i + 1}: not valid JSON ({e.msg}); the file was edited by hand or is corrupt") from e
+        if not isinstance(record, dict):
+            raise RecordsError(f"{path}:{i + 1}: a record must be a JSON object")
+        records.append(record)
     return records
 
 
@@ -125,3 +148,82 @@ def records_frame(records: list[dict], order: list[str] | None = None) -> pd.Dat
         frame = frame.assign(_rank=frame["episode_id"].map(lambda e: rank.get(e, len(rank)))).sort_values("_rank")
         frame = frame.drop(columns="_rank").reset_index(drop=True)
     return frame
+
+
+# ---------------------------------------------------------------------------------------------- every run
+
+
+def load_records(root: Path) -> pd.DataFrame:
+    """Every episode record under ``root``, one row per (policy, episode_id).
+
+    Reads ``root/<run>/records.jsonl`` for every run directory (``records.parquet`` only where a run has no
+    jsonl: the jsonl is the source of truth). Directories without records (e.g. ``results/paper``) are skipped.
+
+    De-duplication: runs are ordered by the modification time of their records file (ties by directory
+    name), lines within a run by position, and for each (policy, episode_id) the last record in that order
+    is kept: the latest run wins, and within a run the latest line. The kept record may be an errored one.
+    """
+    root = Path(root)
+    if not root.is_dir():
+        raise RecordsError(f"results root {root} is not a directory")
+    runs = []
+    for run_dir in root.iterdir():
+        if not run_dir.is_dir():
+            continue
+        jsonl, parquet = run_dir / RECORDS_FILE, run_dir / "records.parquet"
+        source = jsonl if jsonl.is_file() else parquet if parquet.is_file() else None
+        if source is not None:
+            runs.append((source.stat().st_mtime_ns, run_dir.name, source))
+    frames = []
+    for _, name, source in sorted(runs):
+        frame = pd.DataFrame(read_records(source)) if source.suffix == ".jsonl" else _read_parquet(source)
+        if frame.empty:
+            continue
+        frame["run_id"] = frame["run_id"].fillna(name) if "run_id" in frame else name
+        missing = [c for c in REQUIRED_COLUMNS if c not in frame]
+        if missing:
+            raise RecordsError(f"{source}: records lack column(s) {', '.join(missing)}")
+        frames.append(frame)
+    if not frames:
+        return pd.DataFrame({c: pd.Series(dtype=bool if c in BOOL_COLUMNS else object) for c in REQUIRED_COLUMNS})
+    return clean_records(pd.concat(frames, ignore_index=True))
+
+
+def clean_records(records: pd.DataFrame) -> pd.DataFrame:
+    """Checks the columns, normalises their types (``error`` defaults to ``""``) and de-duplicates on
+    (policy, episode_id) keeping the last row. Idempotent."""
+    missing = [c for c in REQUIRED_COLUMNS if c not in records]
+    if missing:
+        raise RecordsError(f"records lack column(s) {', '.join(missing)}")
+    df = records.copy()
+    if "error" not in df:
+        df["error"] = ""
+    for col in STR_COLUMNS:
+        df[col] = df[col].where(df[col].notna(), "").astype(str)
+    df["error"] = df["error"].str.strip()
+    for col in BOOL_COLUMNS:
+        df[col] = _as_bool(df[col], col)
+    return df.drop_duplicates(DEDUP_KEY, keep="last").reset_index(drop=True)
+
+
+def _read_parquet(path: Path) -> pd.DataFrame:
+    try:
+        return pd.read_parquet(path)
+    except Exception as e:  # pyarrow raises several unrelated types for a bad file
+        raise RecordsError(f"cannot read {path}: {e}") from e
+
+
+def _as_bool(series: pd.Series, name: str) -> pd.Series:
+    if series.dtype == bool:
+        return series
+
+    def convert(value):
+        if value is None or (not isinstance(value, str) and pd.isna(value)):
+            return False  # e.g. an errored episode that never measured it
+        if isinstance(value, (bool, int, float)) and value in (0, 1):
+            return bool(value)
+        if hasattr(value, "item") and value.item() in (0, 1):  # numpy scalars
+            return bool(value.item())
+        raise RecordsError(f"column {name!r}: {value!r} is not a boolean")
+
+    return series.map(convert).astype(bool)

@@ -12,22 +12,10 @@ import pandas as pd
 import pytest
 
 from ood_bench import results as R
-from ood_bench.results import ResultsError
+from ood_bench.errors import UsageError
+from recordkit import ORIENTATIONS, rec
 
 Z = 1.959963984540054
-
-
-def rec(policy, episode_id, success, grasped=None, consecutive=None, error="", run_id="run"):
-    setting = episode_id.split("/")[0]
-    target = episode_id.split("/")[1] if setting in R.OOD_SETTINGS else "coke_can"
-    grasped = success if grasped is None else grasped
-    return {
-        "run_id": run_id, "policy": policy, "suite": setting, "setting": setting, "episode_id": episode_id,
-        "target": target, "orientation": setting if setting in R.ORIENTATIONS else "", "obj_x": -0.35,
-        "obj_y": -0.02, "robot_texture": "none", "success": success, "grasped": grasped,
-        "consecutive_grasp": success if consecutive is None else consecutive, "lifted": success,
-        "n_lift_significant": 0, "steps": 80, "seconds": 1.0, "error": error,
-    }
 
 
 @pytest.fixture
@@ -130,103 +118,6 @@ def test_newcombe_difference_interval():
     assert (lo, hi) == (pytest.approx(0.0524, abs=5e-5), pytest.approx(0.3339, abs=5e-5))
 
 
-# ---------------------------------------------------------------------------------------------- loading
-
-
-def write_run(root, name, rows, tail="", mtime=None):
-    run = root / name
-    run.mkdir(parents=True, exist_ok=True)
-    path = run / "records.jsonl"
-    path.write_text("".join(json.dumps(r) + "\n" for r in rows) + tail)
-    if mtime is not None:
-        os.utime(path, (mtime, mtime))
-    return path
-
-
-def test_load_ignores_partial_trailing_line(tmp_path):
-    write_run(tmp_path, "a", [rec("openvla", "single/pear/000", True), rec("openvla", "single/pear/001", False)],
-              tail='{"run_id": "a", "policy": "openvla", "episode_id": "single/pe')
-    df = R.load_records(tmp_path)
-    assert list(df["episode_id"]) == ["single/pear/000", "single/pear/001"]
-    assert df["success"].tolist() == [True, False]
-
-
-def test_load_rejects_a_bad_line_that_is_not_the_last(tmp_path):
-    write_run(tmp_path, "a", [rec("openvla", "single/pear/000", True)], tail="{not json\n")
-    with pytest.raises(ResultsError, match=r"records.jsonl:2"):
-        R.load_records(tmp_path)
-    write_run(tmp_path, "a", [], tail="{broken\n" + json.dumps(rec("openvla", "single/pear/000", True)) + "\n")
-    with pytest.raises(ResultsError, match=r"records.jsonl:1"):
-        R.load_records(tmp_path)
-
-
-def test_load_unreadable_files(tmp_path):
-    (tmp_path / "a").mkdir()
-    (tmp_path / "a" / "records.jsonl").write_bytes(b"\xff\xfe\x00garbage\n")
-    with pytest.raises(ResultsError):
-        R.load_records(tmp_path)
-    with pytest.raises(ResultsError):
-        R.load_records(tmp_path / "no-such-root")
-    (tmp_path / "a" / "records.jsonl").write_text("[1, 2]\n")
-    with pytest.raises(ResultsError, match="JSON object"):
-        R.load_records(tmp_path)
-
-
-def test_load_requires_columns(tmp_path):
-    row = rec("openvla", "single/pear/000", True)
-    del row["grasped"]
-    write_run(tmp_path, "a", [row])
-    with pytest.raises(ResultsError, match="grasped"):
-        R.load_records(tmp_path)
-
-
-def test_dedup_keeps_latest_run(tmp_path):
-    write_run(tmp_path, "old", [rec("openvla", "single/pear/000", False, run_id="old"),
-                                rec("openvla", "single/pear/001", True, run_id="old")], mtime=1_000_000)
-    write_run(tmp_path, "new", [rec("openvla", "single/pear/000", True, run_id="new"),
-                                rec("octo-base", "single/pear/000", False, run_id="new")], mtime=2_000_000)
-    df = R.load_records(tmp_path).set_index(["policy", "episode_id"]).sort_index()
-    assert len(df) == 3
-    assert df.loc[("openvla", "single/pear/000"), "run_id"] == "new"
-    assert bool(df.loc[("openvla", "single/pear/000"), "success"]) is True
-    assert df.loc[("openvla", "single/pear/001"), "run_id"] == "old"
-    # make "old" the latest: its record wins
-    os.utime(tmp_path / "old" / "records.jsonl", (3_000_000, 3_000_000))
-    df = R.load_records(tmp_path).set_index(["policy", "episode_id"])
-    assert df.loc[("openvla", "single/pear/000"), "run_id"] == "old"
-
-
-def test_dedup_within_a_run_keeps_last_line(tmp_path):
-    write_run(tmp_path, "a", [rec("openvla", "single/pear/000", False, error="killed"),
-                              rec("openvla", "single/pear/000", True)])
-    df = R.load_records(tmp_path)
-    assert len(df) == 1 and df["success"].item() and df["error"].item() == ""
-
-
-def test_parquet_only_where_no_jsonl(tmp_path):
-    write_run(tmp_path, "a", [rec("openvla", "single/pear/000", True, run_id="a")])
-    pd.DataFrame([rec("openvla", "single/pear/000", False, run_id="a")]).to_parquet(tmp_path / "a" / "records.parquet")
-    (tmp_path / "b").mkdir()
-    pd.DataFrame([rec("octo-base", "single/pear/000", True, run_id="b")]).to_parquet(tmp_path / "b" / "records.parquet")
-    (tmp_path / "paper").mkdir()  # a directory without records, like results/paper
-    df = R.load_records(tmp_path).set_index("policy")
-    assert bool(df.loc["openvla", "success"]) is True  # the jsonl, not the parquet
-    assert bool(df.loc["octo-base", "success"]) is True
-
-
-def test_empty_root(tmp_path):
-    df = R.load_records(tmp_path)
-    assert df.empty and set(R.REQUIRED_COLUMNS) <= set(df.columns)
-    assert R.render_tables(df) == "No records.\n"
-
-
-def test_clean_rejects_non_boolean():
-    df = pd.DataFrame([rec("openvla", "single/pear/000", True)])
-    df["success"] = ["yes"]
-    with pytest.raises(ResultsError, match="success"):
-        R.clean_records(df)
-
-
 # ---------------------------------------------------------------------------------------------- tables
 
 
@@ -234,14 +125,14 @@ def test_ood_table_cells(records):
     table = R.ood_table(records)
     assert [row.key for row in table.rows] == ["openvla"]
     assert cells(table)["openvla"] == {
-        "single_pear": "0.667 [0.21, 0.94] n=3",
-        "single_mustard": "0.000 [0.00, 0.79] n=1",
-        "single_tomato": "—",
-        "distr_pear": "0.000 [0.00, 0.66] n=2",  # the errored success is a failure
-        "distr_mustard": "—",
-        "distr_tomato": "—",
+        "single/pear": "0.667 [0.21, 0.94] n=3",
+        "single/mustard_bottle": "0.000 [0.00, 0.79] n=1",
+        "single/tomato_soup_can": "—",
+        "distractor/pear": "0.000 [0.00, 0.66] n=2",  # the errored success is a failure
+        "distractor/mustard_bottle": "—",
+        "distractor/tomato_soup_can": "—",
         "single": "0.500 [0.15, 0.85] n=4",
-        "distr": "0.000 [0.00, 0.66] n=2",
+        "distractor": "0.000 [0.00, 0.66] n=2",
         "total": "0.333 [0.10, 0.70] n=6",
         "errors": "1",
     }
@@ -256,7 +147,7 @@ def test_partial_table_grasp_definitions(records):
     consecutive = R.partial_table(records, grasp_metric="consecutive_grasp")
     assert cells(consecutive)["openvla"]["grasp_consecutive_grasp"] == "0.333 [0.10, 0.70] n=6"
     assert "`consecutive_grasp`" in consecutive.caption and "5 consecutive" in consecutive.caption
-    with pytest.raises(ValueError):
+    with pytest.raises(UsageError):
         R.partial_table(records, grasp_metric="lifted")
 
 
@@ -272,7 +163,7 @@ def test_indomain_table_average(records):
     }
     assert got["rt-1-x"]["average"] == "0.667 n=4"  # mean of 1, 0, 1; unequal n: no interval
     assert got["octo-base"]["standing"] == "—" and got["octo-base"]["average"] == "—"
-    assert "mean of the three orientation rates" in table.caption
+    assert "mean of the orientation rates" in table.caption
 
 
 def test_policy_order_and_display_names():
@@ -282,7 +173,7 @@ def test_policy_order_and_display_names():
     table = R.ood_table(pd.DataFrame(rows))
     assert [row.label for row in table.rows] == [
         "RT1-X", "Octo", "OpenVLA", "OpenVLA-fractal", "ReVLA (D flip)", "ReVLA (DS flip)", "ReVLA (D gradual)",
-        "ReVLA (DS gradual)", "Scripted (oracle)", "zz-custom"]
+        "ReVLA (DS gradual)", "Scripted oracle", "zz-custom"]
 
 
 def test_missing_tables_and_cells_are_dashes(records):
@@ -320,7 +211,7 @@ def test_paired_indomain_ood():
     lo, hi = R.difference_interval(1 / 6, R.wilson_interval(1, 6), 0.5, R.wilson_interval(6, 12))
     assert c["diff"].text() == f"-0.333 [{lo:+.2f}, {hi:+.2f}]"
     assert "In-domain vs OOD" in R.render_tables(pd.DataFrame(rows))
-    paper = R.render_paired_indomain_ood(pd.DataFrame(rows), compare_paper=True)
+    paper = R.render([table], compare_paper=True)
     assert "(paper 0.177)" in paper and "(paper 0.162)" in paper and "(paper -0.015)" in paper
 
 
@@ -338,10 +229,10 @@ def test_paired_policies_mcnemar():
     }
     text = R.render_tables(pd.DataFrame(rows), tables=(), pair=("openvla", "revla-ds-gradual"))
     assert md_rows(text, "Paired")[0][-3:] == ["1", "6", "0.125"]
-    with pytest.raises(ValueError):
+    with pytest.raises(UsageError):
         R.paired_policies(pd.DataFrame(rows), "openvla", "openvla")
     none = R.paired_policies(pd.DataFrame(rows), "openvla", "octo-base")
-    assert none.rows == [] and "No episode" in R.render_table(none)
+    assert none.rows == [] and "No episode" in R.render([none])
 
 
 # ---------------------------------------------------------------------------------------------- paper data
@@ -375,7 +266,7 @@ PUBLISHED_I_VARIANT = {
                                               ("I-variant", PUBLISHED_I_VARIANT)])
 def test_paper_csvs_hold_the_published_strings(table, published):
     df = R.load_paper(table)
-    got = {row["paper_label"]: " ".join(row[c] for c in R.PAPER_COLUMNS[table]) for _, row in df.iterrows()}
+    got = {row["paper_label"]: " ".join(row[c] for c in R.value_columns(table)) for _, row in df.iterrows()}
     assert got == published
     assert (df["source"].str.startswith("Dey et al. 2024, arXiv 2409.15250")).all()
 
@@ -390,17 +281,20 @@ def test_paper_policy_mapping():
     t2 = R.load_paper("II").set_index("policy")
     for _, row in R.load_paper("III").iterrows():
         assert t2.loc[row["policy"], "total"] == row["lift"]
-    names = R.load_policy_names()
-    assert set(R.load_paper("II")["policy"]) <= set(names)
+    from ood_bench.policies import list_policies
+
+    assert set(R.load_paper("II")["policy"]) <= set(list_policies())  # every mapped row names a configured policy
 
 
 def all_cells_records():
     """One episode in every cell for every policy mapped in the paper."""
     rows = []
-    for policy in R.load_policy_names():
-        for _, setting, target in [c[1:] for c in R.OOD_CELLS]:
-            rows.append(rec(policy, f"{setting}/{target}/000", False))
-        rows += [rec(policy, f"{o}/000", True) for o in R.ORIENTATIONS]
+    from ood_bench.policies import list_policies
+
+    for policy in list_policies():
+        for cell in R.ood_cells():
+            rows.append(rec(policy, f"{cell.setting}/{cell.target}/000", False))
+        rows += [rec(policy, f"{o}/000", True) for o in ORIENTATIONS]
     return pd.DataFrame(rows)
 
 
@@ -415,9 +309,9 @@ def test_compare_paper_shows_published_values_exactly():
     assert rt1x[3].endswith("(paper 0.118)")
     t1 = md_rows(text, "Table I.")
     assert next(r for r in t1 if r[0] == "ReVLA (DS flip)")[1].endswith("(paper 0.5475)")
-    assert next(r for r in t1 if r[0] == "Scripted (oracle)")[1] == "1.000 [0.21, 1.00] n=1"
+    assert next(r for r in t1 if r[0] == "Scripted oracle")[1] == "1.000 [0.21, 1.00] n=1"
     assert "not a multiple of 1/36" in text and "RT1-X single tomato 0.118" in text
-    assert "No published row for Scripted (oracle)" in text
+    assert re.search(r"No published row for [^.]*Scripted oracle", text)
     no_tomato = R.render_tables(all_cells_records().query("target != 'tomato_soup_can'"), compare_paper=True)
     assert next(r for r in md_rows(no_tomato, "Table II") if r[0] == "OpenVLA")[3] == "— (paper 0.389)"
     assert "rt-1-15pct" in text  # the RT-1-X row's note
@@ -427,7 +321,7 @@ def test_compare_paper_shows_published_values_exactly():
     for table in ("II", "III", "I"):
         paper = R.load_paper(table)
         for _, row in paper[paper["policy"] != ""].iterrows():
-            for col in R.PAPER_COLUMNS[table]:
+            for col in R.value_columns(table):
                 key = "grasp_grasped" if col == "grasp" else col
                 got = out[(out["table"] == table) & (out["row"] == row["policy"]) & (out["column"] == key)]
                 assert got["paper"].tolist() == [row[col]]
@@ -445,11 +339,11 @@ def test_csv_parses(records):
     out = pd.read_csv(io.StringIO(R.render_tables(records, fmt="csv")))
     assert list(out.columns) == R.CSV_COLUMNS
     assert set(out["table"]) == {"II", "III", "I"}
-    cell = out[(out["table"] == "II") & (out["row"] == "openvla") & (out["column"] == "single_pear")].iloc[0]
+    cell = out[(out["table"] == "II") & (out["row"] == "openvla") & (out["column"] == "single/pear")].iloc[0]
     assert (cell["k"], cell["n"]) == (2, 3)
     assert cell["value"] == pytest.approx(2 / 3)
     assert (cell["ci_lo"], cell["ci_hi"]) == pytest.approx(R.wilson_interval(2, 3))
-    missing = out[(out["table"] == "II") & (out["row"] == "openvla") & (out["column"] == "single_tomato")].iloc[0]
+    missing = out[(out["table"] == "II") & (out["row"] == "openvla") & (out["column"] == "single/tomato_soup_can")].iloc[0]
     assert pd.isna(missing["value"]) and pd.isna(missing["n"])
     errors = out[(out["table"] == "II") & (out["column"] == "errors")]
     assert errors["value"].tolist() == [1]
@@ -472,8 +366,8 @@ def test_latex_parses(records):
 
 
 def test_bad_arguments(records):
-    with pytest.raises(ValueError):
+    with pytest.raises(UsageError):
         R.render_tables(records, fmt="html")
-    with pytest.raises(ValueError):
+    with pytest.raises(UsageError):
         R.render_tables(records, tables=("IV",))
     assert R.render_tables(records, fmt="text") == R.render_tables(records, fmt="markdown")
