@@ -1,7 +1,8 @@
 """The ``ood-bench`` command: run, table, list, preview, assets, serve.
 
-Bad input (an unknown policy, suite or episode, a missing asset, a results folder of another run) gives
-one line on stderr and exit status 2; ``--debug`` shows the traceback instead.
+Bad input (an unknown policy, suite or episode, an argument out of range, a missing asset, a results folder
+of another run: any ``OodBenchError``) gives one line on stderr and exit status 2; ``--debug`` shows the
+traceback instead. Anything else is a bug: exit status 1.
 """
 
 from __future__ import annotations
@@ -10,31 +11,15 @@ import argparse
 import sys
 from pathlib import Path
 
-from . import paths
+from . import paths, protocol, suites
+from .errors import OodBenchError, UsageError
 
 EXIT_USAGE = 2
-
-
-class CliError(RuntimeError):
-    pass
-
-
-def _known_errors() -> tuple[type[BaseException], ...]:
-    from .assets import AssetError
-    from .objects import UnknownObject
-    from .policies.base import PolicyError
-    from .records import RunError
-    from .results import ResultsError
-    from .suites import SuiteError
-
-    return (CliError, AssetError, UnknownObject, PolicyError, RunError, ResultsError, SuiteError, FileNotFoundError,
-            ValueError)
+EXIT_BUG = 1
 
 
 # --------------------------------------------------------------------------------------------------
 def _select(args):
-    from . import suites
-
     items = suites.episodes(args.suite)
     selection = {}
     if args.episodes:
@@ -47,7 +32,7 @@ def _select(args):
     items = suites.filter_episodes(items, target=args.target, robot_texture=args.robot_texture,
                                    position=args.position, limit=args.limit)
     if not items:
-        raise CliError("the selection has no episodes")
+        raise UsageError("the selection has no episodes")
     return items, selection
 
 
@@ -57,9 +42,12 @@ def _overrides(pairs) -> dict:
     out = {}
     for pair in pairs or []:
         if "=" not in pair:
-            raise CliError(f"--set expects KEY=VALUE, got {pair!r}")
+            raise UsageError(f"--set expects KEY=VALUE, got {pair!r}")
         key, value = pair.split("=", 1)
-        out[key] = yaml.safe_load(value)
+        try:
+            out[key] = yaml.safe_load(value)
+        except yaml.YAMLError:
+            raise UsageError(f"--set {key}: {value!r} is not a YAML value") from None
     return out
 
 
@@ -68,9 +56,7 @@ def cmd_run(args) -> int:
     from .policies import list_policies
 
     if not args.policy.startswith("remote://") and args.policy not in list_policies():
-        raise CliError(f"unknown policy {args.policy!r}; known: {', '.join(list_policies())}, or remote://HOST:PORT")
-    if args.workers < 1:
-        raise CliError("--workers must be at least 1")
+        raise UsageError(f"unknown policy {args.policy!r}; known: {', '.join(list_policies())}, or remote://HOST:PORT")
     items, selection = _select(args)
     overrides = _overrides(args.set)
     config = runner.RunConfig(
@@ -87,13 +73,18 @@ def cmd_run(args) -> int:
 
 def cmd_table(args) -> int:
     from . import results
+    from .records import load_records
 
-    records = results.load_records(Path(args.results_dir))
+    tables = tuple(t.strip() for t in args.tables.split(","))
+    if args.paper:
+        print(results.render_paper(fmt=args.format, tables=tables))
+        return 0
+    records = load_records(Path(args.results_dir))
     if records.empty:
-        raise CliError(f"no records under {args.results_dir}; run `ood-bench run` first")
+        raise UsageError(f"no records under {args.results_dir}; run `ood-bench run` first "
+                         f"(`ood-bench table --paper` prints the paper's tables)")
     if args.policy:
         records = records[records["policy"].isin(args.policy)]
-    tables = tuple(t.strip() for t in args.tables.split(","))
     text = results.render_tables(records, fmt=args.format, compare_paper=args.compare_paper, tables=tables,
                                  grasp_metric=args.grasp_metric, pair=tuple(args.pair) if args.pair else None)
     print(text)
@@ -101,15 +92,17 @@ def cmd_table(args) -> int:
 
 
 def cmd_list(args) -> int:
-    from . import suites
     from .policies import list_policies
     from .registration import ENV_IDS
 
     what = args.what
     if what in ("suites", "all"):
         print("suites:")
+        groups = suites.suites_file()["groups"]
+        targets = {s.name: ", ".join(s.targets) for s in suites.settings()}
         for name in suites.suite_names():
-            print(f"  {name:12s} {len(suites.episodes(name)):4d} episodes")
+            contents = targets.get(name) or " + ".join(groups[name])
+            print(f"  {name:12s} {len(suites.episodes(name)):4d} episodes  {contents}")
     if what in ("policies", "all"):
         print("policies:")
         for name in list_policies():
@@ -127,7 +120,7 @@ def cmd_list(args) -> int:
 
 
 def cmd_preview(args) -> int:
-    from . import preview, suites
+    from . import preview
 
     if args.episode:
         items = [suites.find_episode(args.episode)]
@@ -159,45 +152,83 @@ def cmd_assets(args) -> int:
             print(f"  {line}")
         print(f"prepared YCB objects: {len(info['prepared_ycb'])}")
         if info["problems"]:
-            raise CliError(f"{len(info['problems'])} asset file(s) missing or corrupt; run: {assets.FIX_COMMAND}")
+            raise UsageError(f"{len(info['problems'])} asset file(s) missing or corrupt; run: {assets.FIX_COMMAND}")
     return 0
 
 
 def cmd_serve(args) -> int:
-    from .policies.remote import serve
+    from .policies import make_policy
+    from .policies.server import serve
 
-    overrides = _overrides(args.set)
-    serve(args.policy, host=args.host, port=args.port, checkpoint=args.checkpoint, overrides=overrides,
-          on_ready=lambda server: print(f"serving {args.policy} on {server.uri}", flush=True))
+    with make_policy(args.policy, checkpoint=args.checkpoint, **_overrides(args.set)) as policy:
+        serve(policy, host=args.host, port=args.port,
+              on_ready=lambda server: print(f"serving {args.policy} on {server.uri}", flush=True))
     return 0
 
 
 # --------------------------------------------------------------------------------------------------
+class Parser(argparse.ArgumentParser):
+    """argparse, with a bad argument reported as one line and exit status 2 (no usage dump)."""
+
+    def error(self, message):
+        self.exit(EXIT_USAGE, f"ood-bench: error: {self.prog}: {' '.join(message.split())} (see --help)\n")
+
+
+def _integer(low: int, high: int | None = None, what: str = "an integer"):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        if value < low or (high is not None and value > high):
+            raise argparse.ArgumentTypeError(f"expected {what}, got {value}")
+        return value
+
+    return parse
+
+
+positive_int = _integer(1, what="a positive integer")
+non_negative_int = _integer(0, what="an integer >= 0")
+port_number = _integer(0, 65535, what="a port number from 0 to 65535 (0 picks a free port)")
+
+
+def positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text}")
+    return value
+
+
 def _selection_arguments(p, default_suite: str):
     p.add_argument("--suite", default=default_suite, help=f"suite or group of suites (default {default_suite}; see `ood-bench list`)")
     p.add_argument("--episodes", nargs="+", metavar="ID", help="only these episode ids, e.g. distractor/pear/017")
-    p.add_argument("--target", help="only episodes of this target (coke_can, pear, mustard_bottle, tomato_soup_can)")
-    p.add_argument("--robot-texture", dest="robot_texture", help="only this robot texture variant")
-    p.add_argument("--position", type=int, help="only this grid position index (x outer, y inner)")
-    p.add_argument("--limit", type=int, help="only the first N selected episodes")
+    p.add_argument("--target", choices=suites.targets(), help="only episodes of this target")
+    p.add_argument("--robot-texture", dest="robot_texture", choices=suites.robot_textures(),
+                   help="only this robot texture variant")
+    p.add_argument("--position", type=non_negative_int, help="only this grid position index (x outer, y inner)")
+    p.add_argument("--limit", type=positive_int, help="only the first N selected episodes")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="ood-bench", description=__doc__.splitlines()[0])
+    parser = Parser(prog="ood-bench", description=__doc__.splitlines()[0])
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
 
     p = sub.add_parser("run", help="roll out a policy on a suite and record every episode")
     p.add_argument("--policy", default="scripted", help="policy name (see `ood-bench list policies`) or remote://HOST:PORT")
     _selection_arguments(p, "ood")
-    p.add_argument("--workers", type=int, default=1, help="parallel processes, one env each")
+    p.add_argument("--workers", type=positive_int, default=1, help="parallel processes, one env each")
     p.add_argument("--video", action="store_true", help="write one mp4 per episode")
     p.add_argument("--overwrite", action="store_true", help="discard this run's records and start over")
     p.add_argument("--run-name", help="results folder name (default <policy>__<suite>[__<selection hash>])")
     p.add_argument("--results-dir", default=str(paths.results_root()), help="where run folders go")
     p.add_argument("--checkpoint", help="checkpoint path or hub id overriding the policy config")
     p.add_argument("--set", nargs="+", metavar="KEY=VALUE", help="override policy config values")
-    p.add_argument("--max-steps", type=int, default=80)
+    p.add_argument("--max-steps", type=positive_int, default=protocol.horizon(),
+                   help="control steps per episode (default: the benchmark's horizon, %(default)s)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_run)
 
@@ -205,6 +236,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--results-dir", default=str(paths.results_root()))
     p.add_argument("--format", default="markdown", choices=["markdown", "latex", "csv"])
     p.add_argument("--compare-paper", action="store_true", help="show the paper's published numbers beside ours")
+    p.add_argument("--paper", action="store_true", help="print the paper's tables as published (needs no records)")
     p.add_argument("--tables", default="II,III,I", help="comma-separated: II (OOD), III (lift/grasp), I (coke can)")
     p.add_argument("--grasp-metric", default="grasped", choices=["grasped", "consecutive_grasp"])
     p.add_argument("--pair", nargs=2, metavar=("POLICY_A", "POLICY_B"), help="paired difference on the same episodes")
@@ -220,8 +252,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("episode", nargs="?", help="episode id, e.g. single/pear/004")
     _selection_arguments(p, "ood")
     p.add_argument("--out", help="image path (.png or .jpg)")
-    p.add_argument("--columns", type=int, default=9)
-    p.add_argument("--scale", type=float, default=0.25)
+    p.add_argument("--columns", type=positive_int, default=9, help="contact sheet columns")
+    p.add_argument("--scale", type=positive_float, default=0.25, help="contact sheet tile scale")
     p.set_defaults(func=cmd_preview)
 
     p = sub.add_parser("assets", help="fetch, prepare or check the upstream assets")
@@ -232,7 +264,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("serve", help="serve a policy over the network for `run --policy remote://HOST:PORT`")
     p.add_argument("--policy", required=True)
     p.add_argument("--host", default="127.0.0.1", help="address to listen on (0.0.0.0 for all interfaces)")
-    p.add_argument("--port", type=int, default=8765)
+    p.add_argument("--port", type=port_number, default=8765)
     p.add_argument("--checkpoint")
     p.add_argument("--set", nargs="+", metavar="KEY=VALUE")
     p.set_defaults(func=cmd_serve)
@@ -250,12 +282,12 @@ def main(argv=None) -> int:
     except Exception as err:  # noqa: BLE001
         if args.debug:
             raise
-        known = isinstance(err, _known_errors())
+        known = isinstance(err, OodBenchError)
         message = " ".join(str(err).split()) or type(err).__name__
         if not known:
-            message = f"{type(err).__name__}: {message} (rerun with --debug for the traceback)"
+            message = f"{type(err).__name__}: {message} (a bug: rerun with --debug for the traceback)"
         print(f"ood-bench: error: {message}", file=sys.stderr)
-        return EXIT_USAGE if known else 1
+        return EXIT_USAGE if known else EXIT_BUG
 
 
 if __name__ == "__main__":

@@ -22,7 +22,8 @@ def test_unknown_episode():
 
 
 def test_empty_selection_and_bad_workers():
-    assert "no episodes" in one_line_error(ood_bench("run", "--suite", "single", "--target", "banana"))
+    assert "no episodes" in one_line_error(ood_bench("run", "--suite", "single", "--target", "coke_can"))
+    assert "invalid choice" in one_line_error(ood_bench("run", "--target", "banana"))
     assert "--workers" in one_line_error(ood_bench("run", "--workers", "0"))
 
 
