@@ -29,6 +29,8 @@ from gymnasium import spaces
 from mani_skill.agents.controllers.base_controller import BaseController, ControllerConfig
 from ruckig import InputParameter, Result, Ruckig, Trajectory
 
+from .sapien_handles import sapien_object
+
 
 # --------------------------------------------------------------------------------------------------
 # Pure helpers
@@ -85,14 +87,6 @@ def plan_joint_path(start, target, start_vel, vlim, alim, jerklim, dt: float, n_
     return positions, velocities
 
 
-def _raw(articulation):
-    """The SAPIEN articulation behind a ManiSkill3 Articulation (single CPU env)."""
-    objs = articulation._objs
-    if len(objs) != 1:
-        raise RuntimeError("SIMPLER's controllers run on the CPU simulation with one environment")
-    return objs[0]
-
-
 # --------------------------------------------------------------------------------------------------
 # Joint-space trajectory follower shared by the arm and the gripper
 # --------------------------------------------------------------------------------------------------
@@ -103,9 +97,9 @@ class _PlannedJointController(BaseController):
 
     def __init__(self, config, articulation, control_freq, sim_freq=None, scene=None):
         super().__init__(config, articulation, control_freq, sim_freq=sim_freq, scene=scene)
-        self._px = _raw(articulation)
-        # raw SAPIEN joints carry a scene prefix in their names: go through ManiSkill's wrappers
-        self._px_joints = [joint._objs[0] for joint in self.joints]
+        # per-substep reads and drive targets on the SAPIEN objects (sapien_handles.py says why)
+        self._px = sapien_object(articulation)
+        self._px_joints = [sapien_object(joint) for joint in self.joints]
         self._qidx = self.active_joint_indices.cpu().numpy()
         self._dt = 1.0 / (self._sim_steps * control_freq)
 
@@ -200,7 +194,7 @@ class EEDeltaPoseAlignPlannerController(_PlannedJointController):
     def __init__(self, config, articulation, control_freq, sim_freq=None, scene=None):
         super().__init__(config, articulation, control_freq, sim_freq=sim_freq, scene=scene)
         self._pinocchio = self._px.create_pinocchio_model()
-        self._ee_link = articulation.links_map[config.ee_link]._objs[0]
+        self._ee_link = sapien_object(articulation.links_map[config.ee_link])
         self._ee_index = self._px.get_links().index(self._ee_link)
         self._qmask = np.zeros(self._px.dof, dtype=bool)
         self._qmask[self._qidx] = True

@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 import sapien
 import torch
+from gymnasium.utils import seeding as gym_seeding
 from mani_skill.envs.sapien_env import BaseEnv
 from mani_skill.utils.structs.types import DefaultMaterialsConfig, SceneConfig, SimConfig
 
@@ -23,6 +24,7 @@ from .episode import (COKE_CAN_ORIENTATIONS, IDENTITY_QUAT, SIMPLER_DROP_HEIGHT,
                       PlacedObject)
 from .metrics import PickProgress, is_grasped
 from .robot import BASE_POSE, CAMERA_SIZE, CAMERA_UID, CONTROL_MODE, FINGER_LINKS, PARKED_POSE, agent_for_texture
+from .sapien_handles import rigid_body, sapien_object
 
 SIM_FREQ = 513
 CONTROL_FREQ = 3
@@ -42,8 +44,50 @@ def _pose7(pose: sapien.Pose) -> np.ndarray:
 
 
 class PickEnv(BaseEnv):
-    """Google robot picks one object (optionally among distractors) in SIMPLER's visual-matching scene."""
+    """
+    **Task Description:**
+    The static Google robot picks up one object from the table in SIMPLER's visual-matching *pick coke can*
+    scene, following the instruction ``"pick <object>"`` (``get_language_instruction()``). The object is any
+    catalogue target (``scenes/objects.yaml``): the coke can lying horizontally, vertically or standing
+    (paper Table I) or a YCB pear, mustard bottle or tomato soup can, alone or among 3-5 distractors
+    (Table II). One CPU environment, as SIMPLER runs.
 
+    **Observation and Action:**
+    - observation (``obs_mode="rgb+segmentation"``, the default): the overhead camera's 640x512 image in
+      ``obs["sensor_data"]["overhead_camera"]["rgb"]``, green-screened with SIMPLER's real photo (robot and
+      objects rendered, everything else the photo), its segmentation, the agent's qpos / qvel, and in
+      ``obs["extra"]`` privileged state (TCP and target poses in the robot-base frame, the target's half
+      extents and settled height, finger qpos) that only the scripted oracle reads. ``"state_dict"`` drops the
+      images; ``render_mode="rgb_array"`` returns the same green-screened frame.
+    - action (7,): ``[dx, dy, dz]`` in metres in the robot-base frame, an axis-angle rotation (3) about the TCP in
+      base-aligned axes, and the gripper in [-1, 1] (+1 closes), driven by SIMPLER's planner controllers
+      (``ood_bench/controllers.py``) at 3 Hz over 171 physics substeps.
+
+    **Reset Options:**
+    - ``{"episode": EpisodeSpec | dict}``: the whole episode (target, its xy and orientation, robot texture,
+      distractors, seed), e.g. ``suites.find_episode("single/pear/004").spec``; or partial overrides of the
+      env's defaults (its constructor's keyword arguments):
+    - ``"obj_init_xy": (x, y)``, ``"orientation": "horizontal" | "vertical" | "standing"`` (the coke can),
+      ``"robot_texture"`` (one of ``scenes/suites.yaml``'s ``robot_textures``), ``"random_xy": True`` (an xy
+      drawn in SIMPLER's grid range from the seed).
+    Every reset builds a fresh scene, drops the objects from 0.5 m and settles them as SIMPLER does (tilt
+    locked for 0.5 s, free for 0.5 s, 1.5 s more while the target moves), then places the robot: the same
+    spec gives the same episode, whatever ran before it. ``seed`` seeds ``np_random`` as Gymnasium expects.
+
+    **Success Conditions:**
+    SIMPLER's, evaluated after every step (``ood_bench/metrics.py``): the target is lifted (more than 1 cm above
+    its settled height, touching nothing but the robot) at the step, or has been lifted more than 2 cm for
+    at least 5 steps. ``info`` also has ``is_grasped`` (both fingers in contact, impulse >= 1e-6, within 80
+    degrees of their opening direction), ``consecutive_grasp`` (5 steps), ``lifted_object`` and
+    ``episode_stats`` (``grasped`` and ``consec_grasp`` at any step, ``n_lift_significant``). The episode
+    lasts the benchmark's horizon (``scenes/suites.yaml``); the value at its last step counts.
+
+    **Version History:**
+    - v0 (ood-bench 0.1): SIMPLER's visual-matching scene, robot, controllers and metrics on ManiSkill 3.0.1 /
+      SAPIEN 3.0.3, with ReVLA's YCB targets and distractor layouts.
+    """
+
+    metadata = {**BaseEnv.metadata, "render_fps": CONTROL_FREQ}
     SUPPORTED_OBS_MODES = ["rgb+segmentation", "state_dict", "none"]
     SUPPORTED_REWARD_MODES = ["sparse", "none"]
 
@@ -118,6 +162,8 @@ class PickEnv(BaseEnv):
         return spec
 
     def reset(self, seed=None, options=None):
+        if seed is not None:  # gymnasium's np_random, as gym.Env.reset seeds it (ManiSkill's reset does not)
+            self._np_random, self._np_random_seed = gym_seeding.np_random(int(np.ravel([seed])[0]))
         options = dict(options or {})
         spec = self.episode_from_options(options, seed)
         self._episode = spec
@@ -140,9 +186,8 @@ class PickEnv(BaseEnv):
             name = placed.object_id if i == 0 else f"distractor_{i}_{placed.object_id}"
             actor, files = objects.build_actor(self.scene, objects.get(placed.object_id), name,
                                                initial_xyz=(-5.0 - i, 5.0, 0.5))
-            body = actor._bodies[0]
-            body.set_linear_damping(phys["linear_damping"])
-            body.set_angular_damping(phys["angular_damping"])
+            actor.set_linear_damping(phys["linear_damping"])
+            actor.set_angular_damping(phys["angular_damping"])
             self.object_half_extents[name] = np.asarray(files["half_extents"], dtype=np.float32)
             if i == 0:
                 self.target = actor
@@ -159,9 +204,11 @@ class PickEnv(BaseEnv):
         self._keep_ids = torch.unique(torch.cat([torch.as_tensor(k).reshape(-1) for k in keep])).cpu().numpy()
         if self._overlay_enabled and self._overlay is None:
             self._overlay = scene.load_overlay(*CAMERA_SIZE)
-        self._target_body = self.target._bodies[0]
-        self._finger_bodies = {side: tuple(self.agent.px_links[n] for n in names) for side, names in FINGER_LINKS.items()}
-        self._robot_bodies = set(id(link) for link in self.agent.px.get_links())
+        # the SAPIEN bodies that contacts name (the metrics match contacts against them)
+        links = self.agent.robot.links_map
+        self._target_body = rigid_body(self.target)
+        self._finger_bodies = {side: tuple(sapien_object(links[n]) for n in names) for side, names in FINGER_LINKS.items()}
+        self._robot_bodies = set(id(sapien_object(link)) for link in self.agent.robot.get_links())
 
     def _settle(self, seconds: float):
         for _ in range(int(SIM_FREQ * seconds)):
@@ -169,30 +216,27 @@ class PickEnv(BaseEnv):
 
     def _initialize_episode(self, env_idx, options: dict):
         spec = self._episode
-        self.agent.px.set_root_pose(PARKED_POSE)
+        self.agent.robot.set_root_pose(PARKED_POSE)
         placed = [(self.target, spec.target, TARGET_LOCK)]
         placed += [(a, p, DISTRACTOR_LOCK) for a, p in zip(self.distractor_actors, spec.distractors)]
         drop_z = scene.TABLE_TOP_Z + SIMPLER_DROP_HEIGHT
-        bodies = []
         for actor, p, lock in placed:
-            body = actor._bodies[0]
-            body.entity.set_pose(_sapien_pose([p.xy[0], p.xy[1], drop_z], p.quat))
-            body.set_linear_velocity(np.zeros(3))
-            body.set_angular_velocity(np.zeros(3))
-            body.set_locked_motion_axes(lock)
-            bodies.append(body)
+            actor.set_pose(_sapien_pose([p.xy[0], p.xy[1], drop_z], p.quat))
+            actor.set_linear_velocity(np.zeros(3))
+            actor.set_angular_velocity(np.zeros(3))
+            actor.set_locked_motion_axes(lock)
         self._settle(SETTLE_SECONDS[0])
-        for body in bodies:
-            body.set_locked_motion_axes([False] * 6)
-            body.entity.set_pose(body.entity.pose)  # wake the body, as SIMPLER does
-            body.set_linear_velocity(np.zeros(3))
-            body.set_angular_velocity(np.zeros(3))
+        for actor, _, _ in placed:
+            actor.set_locked_motion_axes([False] * 6)
+            actor.set_pose(actor.pose.sp)  # wake the body, as SIMPLER does
+            actor.set_linear_velocity(np.zeros(3))
+            actor.set_angular_velocity(np.zeros(3))
         self._settle(SETTLE_SECONDS[1])
-        target = self._target_body
+        target = self.target
         if np.linalg.norm(target.linear_velocity) > STILL_LINEAR or np.linalg.norm(target.angular_velocity) > STILL_ANGULAR:
             self._settle(EXTRA_SETTLE_SECONDS)
-        self.target_height_after_settle = float(target.entity.pose.p[2])
-        self.settled_poses = {actor.name: _pose7(actor._bodies[0].entity.pose) for actor, _, _ in placed}
+        self.target_height_after_settle = float(target.pose.p[0, 2])
+        self.settled_poses = {actor.name: _pose7(actor.pose.sp) for actor, _, _ in placed}
         self.agent.place(BASE_POSE)
         self.progress = PickProgress()
         self._last_eval = self.progress.initial_info()
@@ -224,7 +268,7 @@ class PickEnv(BaseEnv):
     def _after_control_step(self):
         impulses, touching_other = self.contact_state()
         grasped = is_grasped(impulses, self.open_directions())
-        height = float(self._target_body.entity.pose.p[2]) - self.target_height_after_settle
+        height = float(self.target.pose.p[0, 2]) - self.target_height_after_settle
         self._last_eval = self.progress.update(grasped, touching_other, height)
 
     def evaluate(self) -> dict:
@@ -241,7 +285,7 @@ class PickEnv(BaseEnv):
     def privileged_state(self) -> dict:
         """Simulator state for the scripted policy and for tests (numpy, robot-base frame where noted)."""
         base = self.agent.base_pose()
-        target_pose = self._target_body.entity.pose
+        target_pose = self.target.pose.sp
         return dict(
             tcp_pose_at_base=_pose7(self.agent.tcp_pose_at_base()),
             target_pose_at_base=_pose7(base.inv() * target_pose),
@@ -253,16 +297,32 @@ class PickEnv(BaseEnv):
         )
 
     def _get_obs_extra(self, info: dict):
-        return {k: torch.as_tensor(np.asarray(v)).reshape(1, -1) for k, v in self.privileged_state().items()}
+        return {k: torch.tensor(np.asarray(v)).reshape(1, -1) for k, v in self.privileged_state().items()}  # copies
 
     def _get_obs_sensor_data(self, apply_texture_transforms: bool = True) -> dict:
         obs = super()._get_obs_sensor_data(apply_texture_transforms)
-        if self._overlay is not None and CAMERA_UID in obs and "segmentation" in obs[CAMERA_UID]:
+        if CAMERA_UID in obs and "segmentation" in obs[CAMERA_UID]:
             cam = obs[CAMERA_UID]
-            rgb = scene.green_screen(cam["rgb"].cpu().numpy(), cam["segmentation"][..., 0].cpu().numpy(),
-                                     self._keep_ids, self._overlay)
-            cam["rgb"] = torch.from_numpy(rgb)
+            cam["rgb"] = self._green_screen(cam["rgb"], cam["segmentation"])
         return obs
+
+    def _green_screen(self, rgb: torch.Tensor, segmentation: torch.Tensor) -> torch.Tensor:
+        if self._overlay is None:
+            return rgb
+        return torch.from_numpy(scene.green_screen(rgb.cpu().numpy(), segmentation[..., 0].cpu().numpy(),
+                                                   self._keep_ids, self._overlay))
+
+    def render_rgb_array(self, camera_name: str | None = None) -> torch.Tensor:
+        """The overhead frame as the policy sees it, green-screened: uint8 (1, 512, 640, 3).
+
+        What ``render_mode="rgb_array"`` returns (and so what ManiSkill's ``RecordEpisode`` records by
+        default): the env has no separate human render camera, a person looks where the policy looks.
+        """
+        self.scene.update_render(update_sensors=True, update_human_render_cameras=False)
+        camera = self.scene.sensors[CAMERA_UID]
+        camera.capture()
+        images = camera.get_obs(rgb=True, depth=False, position=False, segmentation=True)
+        return self._green_screen(images["rgb"], images["segmentation"])
 
     # ------------------------------------------------------------------ conveniences
     @property
@@ -281,7 +341,7 @@ class PickEnv(BaseEnv):
         """Current pose [x, y, z, qw, qx, qy, qz] of the target or a distractor, by actor name."""
         for actor in [self.target] + self.distractor_actors:
             if actor.name == name:
-                return _pose7(actor._bodies[0].entity.pose)
+                return _pose7(actor.pose.sp)
         raise KeyError(name)
 
     def overhead_rgb(self, obs) -> np.ndarray:

@@ -117,33 +117,32 @@ class GoogleRobotStatic(BaseAgent):
         )]
 
     def _after_init(self):
-        self.px = self.robot._objs[0]
-        self.px_links = {name: link._objs[0] for name, link in self.robot.links_map.items()}
-        self.tcp = self.px_links[TCP_LINK]
+        self.tcp = self.robot.links_map[TCP_LINK]
         names = [j.name for j in self.robot.active_joints]
         self.init_qpos = np.array([INIT_QPOS[n] for n in names])
         self.finger_qpos_index = [names.index(n) for n in GRIPPER_JOINTS]
 
     def before_simulation_step(self):
         self.controller.before_simulation_step()
-        self.px.set_qf(self.px.compute_passive_force(gravity=True, coriolis_and_centrifugal=True))
+        self.robot.set_qf(self.robot.compute_passive_force(gravity=True, coriolis_and_centrifugal=True))
 
     # ---- state used by the env, the metrics and the scripted policy ----
     def base_pose(self) -> sapien.Pose:
-        return self.px.get_root_pose()
+        return self.robot.pose.sp
 
     def tcp_pose_at_base(self) -> sapien.Pose:
-        return self.base_pose().inv() * self.tcp.entity_pose
+        return self.base_pose().inv() * self.tcp.pose.sp
 
     def finger_qpos(self) -> np.ndarray:
-        return np.asarray(self.px.get_qpos(), dtype=np.float64)[self.finger_qpos_index]
+        return np.asarray(self.robot.get_qpos()[0], dtype=np.float64)[self.finger_qpos_index]
 
     def place(self, pose: sapien.Pose = BASE_POSE):
         """Put the robot at ``pose`` in SIMPLER's initial configuration, at rest."""
-        self.px.set_root_pose(pose)
-        self.px.set_qpos(self.init_qpos)
-        self.px.set_qvel(np.zeros(self.px.dof))
-        self.px.set_qf(np.zeros(self.px.dof))
+        dof = len(self.init_qpos)
+        self.robot.set_root_pose(pose)
+        self.robot.set_qpos(self.init_qpos)
+        self.robot.set_qvel(np.zeros(dof))
+        self.robot.set_qf(np.zeros(dof))
 
 
 @lru_cache(maxsize=None)

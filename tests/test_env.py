@@ -71,7 +71,7 @@ def test_same_spec_gives_the_same_episode(env):
         env.reset(options={"episode": spec})
         for _ in range(2):
             env.step(np.array([0.02, 0.0, -0.01, 0.0, 0.0, 0.05, 0.3]))
-        poses.append((env.settled_poses["tomato_soup_can"].copy(), env.agent.px.get_qpos().copy()))
+        poses.append((env.settled_poses["tomato_soup_can"].copy(), env.agent.robot.get_qpos().numpy().copy()))
     np.testing.assert_allclose(poses[0][0], poses[1][0], atol=1e-6)
     np.testing.assert_allclose(poses[0][1], poses[1][1], atol=1e-6)
 
