@@ -6,6 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ood_bench import suites
 from ood_bench.episode import COKE_CAN_ORIENTATIONS, EpisodeSpec, PlacedObject, coke_can_episode
 from ood_bench.scene import TABLE_TOP_Z
 
@@ -76,7 +77,7 @@ def test_same_spec_gives_the_same_episode(env):
     np.testing.assert_allclose(poses[0][1], poses[1][1], atol=1e-6)
 
 
-@pytest.mark.parametrize("target", ["pear", "mustard_bottle", "tomato_soup_can"])
+@pytest.mark.parametrize("target", list(suites.suites_file()["ood_targets"]))
 def test_ood_targets_rest_in_their_canonical_pose(env, target):
     env.reset(options={"episode": EpisodeSpec(target=PlacedObject(target, (-0.235, 0.2)))})
     pose = env.settled_poses[target]

@@ -13,11 +13,11 @@ from ood_bench.layouts import GAP, TABLE_REGION, rested_extents
 def test_suite_sizes():
     assert [len(suites.episodes(s)) for s in ("horizontal", "vertical", "standing")] == [100, 100, 100]
     assert len(suites.episodes("coke_can")) == 300
-    for setting in ("single", "distractor"):
-        items = suites.episodes(setting)
-        assert len(items) == 108
-        for target in ("pear", "mustard_bottle", "tomato_soup_can"):
-            assert len(suites.filter_episodes(items, target=target)) == 36
+    for setting in suites.settings("II"):  # DESIGN.md: 3 targets x 36 episodes per setting
+        items = suites.episodes(setting.name)
+        assert len(setting.targets) == 3 and len(items) == 108
+        for target in setting.targets:
+            assert len(suites.filter_episodes(items, target=target)) == 36 == suites.episodes_per_target(setting.name)
     assert len(suites.episodes("ood")) == 216
 
 
@@ -74,7 +74,7 @@ def test_committed_layouts_meet_the_design():
         ds = layout["distractors"]
         assert 3 <= len(ds) <= 5, eid
         assert any(catalogue[d["object_id"]].source == "simpler" for d in ds), eid
-        assert not {d["object_id"] for d in ds} & {"pear", "mustard_bottle", "tomato_soup_can"}
+        assert not {d["object_id"] for d in ds} & set(suites.suites_file()["suites"]["distractor"]["targets"])
         assert any(d["role"] == "occluder" for d in ds), eid
         assert 0.3 <= layout["target_visible_fraction"] <= 1.0, eid
         # footprints inside the table and apart (no initial interpenetration)

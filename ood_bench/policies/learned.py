@@ -12,6 +12,9 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
+import numpy as np
+
+from . import conversions
 from .base import Policy, PolicyUnavailable
 from .checkpoints import CHECKPOINT_DIR_ENV, local_checkpoint, looks_like_path
 from .settings import settings_from_config
@@ -49,6 +52,11 @@ class LearnedPolicy(Policy):
         if looks_like_path(checkpoint):
             raise PolicyUnavailable(f"{self.label} checkpoint directory {checkpoint!r} does not exist: {self.checkpoint_hint}")
         return checkpoint if checkpoint.startswith(self.hub_prefix) else self.hub_prefix + checkpoint
+
+    def scaled_action(self, world_vector, rotation, gripper: float) -> np.ndarray:
+        """The env's 7-D action: translation and axis-angle rotation times ``settings.action_scale``."""
+        scale = self.settings.action_scale
+        return conversions.assemble_action(world_vector * scale, rotation * scale, gripper)
 
     def _new_episode_state(self) -> None:
         """Create every per-episode attribute (gripper, history, PRNG, ...); ``__init__`` and ``fork`` call it."""

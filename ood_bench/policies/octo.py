@@ -27,39 +27,29 @@ from .base import PolicyError, PolicyUnavailable, observation_rgb, one_line
 from .extras import require
 from .learned import LearnedPolicy
 from .settings import (
-    as_size,
     check_choice,
+    LearnedSettings,
+    check_learned,
     check_number,
     check_positive_int,
     check_text,
-    set_frozen,
 )
 
 RNG_PRESPLITS = 5  # SimplerEnv splits the initial key 5 times "to match octo server's inference seeds"
 
 
 @dataclass(frozen=True)
-class OctoSettings:
-    checkpoint: str
+class OctoSettings(LearnedSettings):
     unnorm_key: str
-    image_size: tuple[int, int] = (256, 256)
-    resize: str = "lanczos"
-    gripper: str = "sticky_relative"
     sticky_repeat: int = 15
-    history: int = 2
-    ensemble: int = 4
     ensemble_temperature: float = 0.0
     action_horizon: int = 4
     seed: int = 0
     rng_per_episode: bool = True
-    action_scale: float = 1.0
 
     def __post_init__(self) -> None:
-        check_text("checkpoint", self.checkpoint)
+        check_learned(self, resize=("lanczos",), gripper=("sticky_relative",))
         check_text("unnorm_key", self.unnorm_key)
-        set_frozen(self, "image_size", as_size("image_size", self.image_size))
-        check_choice("resize", self.resize, ("lanczos",))
-        check_choice("gripper", self.gripper, ("sticky_relative",))
         check_positive_int("sticky_repeat", self.sticky_repeat)
         check_positive_int("history", self.history)
         check_positive_int("action_horizon", self.action_horizon)
@@ -69,7 +59,6 @@ class OctoSettings:
         if isinstance(self.seed, bool) or not isinstance(self.seed, int):
             raise ValueError(f"seed must be an integer, got {self.seed!r}")
         check_choice("rng_per_episode", self.rng_per_episode, (True, False))
-        check_number("action_scale", self.action_scale)
 
 
 class OctoPolicy(LearnedPolicy):
@@ -147,12 +136,7 @@ class OctoPolicy(LearnedPolicy):
         chunk = self.predict_chunk(observation_rgb(observation))
         normalized = self._ensembler.add(chunk) if self.settings.ensemble > 1 else chunk[0]
         raw = conversions.unnormalize_mean_std(normalized, self.action_mean, self.action_std)
-        scale = self.settings.action_scale
-        return conversions.assemble_action(
-            raw[:3] * scale,
-            conversions.euler_xyz_to_axis_angle(*raw[3:6]) * scale,
-            self._gripper.step(raw[6]),
-        )
+        return self.scaled_action(raw[:3], conversions.euler_xyz_to_axis_angle(*raw[3:6]), self._gripper.step(raw[6]))
 
     def close(self) -> None:
         self.model = None

@@ -22,12 +22,11 @@ from .base import PolicyError, PolicyUnavailable, observation_rgb, one_line
 from .extras import require
 from .learned import LearnedPolicy
 from .settings import (
-    as_size,
     check_choice,
-    check_number,
+    LearnedSettings,
+    check_learned,
     check_positive_int,
     check_text,
-    set_frozen,
 )
 
 DTYPES = ("auto", "bfloat16", "float16", "float32")
@@ -35,32 +34,21 @@ ATTN_IMPLEMENTATIONS = ("auto", "flash_attention_2", "sdpa", "eager")
 
 
 @dataclass(frozen=True)
-class OpenVLASettings:
-    checkpoint: str
+class OpenVLASettings(LearnedSettings):
     unnorm_key: str
     prompt_format: str = "raw"
-    image_size: tuple[int, int] = (224, 224)
-    resize: str = "area"
-    gripper: str = "sticky_relative"
     sticky_repeat: int = 15
-    history: int = 1
-    ensemble: int = 1
-    action_scale: float = 1.0
     dtype: str = "bfloat16"
     device: str = "auto"
     attn_implementation: str = "auto"
 
     def __post_init__(self) -> None:
-        check_text("checkpoint", self.checkpoint)
+        check_learned(self, resize=("area",), gripper=("sticky_relative",))
         check_text("unnorm_key", self.unnorm_key)
         check_choice("prompt_format", self.prompt_format, conversions.PROMPT_FORMATS)
-        set_frozen(self, "image_size", as_size("image_size", self.image_size))
-        check_choice("resize", self.resize, ("area",))
-        check_choice("gripper", self.gripper, ("sticky_relative",))
         check_positive_int("sticky_repeat", self.sticky_repeat)
         check_choice("history", self.history, (1,))  # OpenVLA sees one frame
         check_choice("ensemble", self.ensemble, (1,))  # and predicts one action
-        check_number("action_scale", self.action_scale)
         check_choice("dtype", self.dtype, DTYPES)
         check_text("device", self.device)
         check_choice("attn_implementation", self.attn_implementation, ATTN_IMPLEMENTATIONS)
@@ -149,12 +137,7 @@ class OpenVLAPolicy(LearnedPolicy):
     def act(self, observation: Mapping[str, Any]) -> np.ndarray:
         instruction = self._follow_instruction(observation)
         raw = self.predict_raw(observation_rgb(observation), instruction)
-        scale = self.settings.action_scale
-        return conversions.assemble_action(
-            raw[:3] * scale,
-            conversions.euler_xyz_to_axis_angle(*raw[3:6]) * scale,
-            self._gripper.step(raw[6]),
-        )
+        return self.scaled_action(raw[:3], conversions.euler_xyz_to_axis_angle(*raw[3:6]), self._gripper.step(raw[6]))
 
     def close(self) -> None:
         self.model = None

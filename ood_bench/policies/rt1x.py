@@ -23,36 +23,25 @@ from .base import PolicyError, PolicyUnavailable, observation_rgb, one_line
 from .extras import require
 from .learned import LearnedPolicy
 from .settings import (
-    as_size,
     check_choice,
+    LearnedSettings,
+    check_learned,
     check_number,
     check_text,
-    set_frozen,
 )
 
 
 @dataclass(frozen=True)
-class RT1XSettings:
-    checkpoint: str
+class RT1XSettings(LearnedSettings):
     language_encoder: str = "https://tfhub.dev/google/universal-sentence-encoder-large/5"
-    image_size: tuple[int, int] = (320, 256)
-    resize: str = "bilinear_pad"
-    gripper: str = "raw"
     gripper_deadband: float = 1e-2
-    history: int = 1
-    ensemble: int = 1
-    action_scale: float = 1.0
 
     def __post_init__(self) -> None:
-        check_text("checkpoint", self.checkpoint)
+        check_learned(self, resize=("bilinear_pad",), gripper=("raw",))
         check_text("language_encoder", self.language_encoder)
-        set_frozen(self, "image_size", as_size("image_size", self.image_size))
-        check_choice("resize", self.resize, ("bilinear_pad",))
-        check_choice("gripper", self.gripper, ("raw",))
         check_number("gripper_deadband", self.gripper_deadband)
         check_choice("history", self.history, (1,))  # one frame per call; the model keeps its own
         check_choice("ensemble", self.ensemble, (1,))
-        check_number("action_scale", self.action_scale)
 
 
 class RT1XPolicy(LearnedPolicy):
@@ -124,10 +113,9 @@ class RT1XPolicy(LearnedPolicy):
         if missing:
             raise PolicyError(f"RT-1-X output lacks {', '.join(sorted(missing))}")
         self._terminate = bool(raw["terminate_episode"][0] > 0)
-        scale = self.settings.action_scale
-        return conversions.assemble_action(
-            raw["world_vector"] * scale,
-            conversions.rt1_axis_angle(raw["rotation_delta"]) * scale,
+        return self.scaled_action(
+            raw["world_vector"],
+            conversions.rt1_axis_angle(raw["rotation_delta"]),
             conversions.deadband(raw["gripper_closedness_action"][0], self.settings.gripper_deadband),
         )
 

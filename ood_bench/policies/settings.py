@@ -73,6 +73,28 @@ def as_size(key: str, value: Any) -> tuple[int, int]:
     return int(value[0]), int(value[1])
 
 
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class LearnedSettings:
+    """The settings every learned adapter has; the policy YAML states their values."""
+
+    checkpoint: str
+    image_size: tuple[int, int]  # width, height
+    resize: str
+    gripper: str
+    history: int = 1
+    ensemble: int = 1
+    action_scale: float = 1.0
+
+
+def check_learned(settings: LearnedSettings, *, resize: Iterable[str], gripper: Iterable[str]) -> None:
+    """Checks the ``LearnedSettings`` fields: checkpoint, image size, resize, gripper mode, action scale."""
+    check_text("checkpoint", settings.checkpoint)
+    set_frozen(settings, "image_size", as_size("image_size", settings.image_size))
+    check_choice("resize", settings.resize, resize)
+    check_choice("gripper", settings.gripper, gripper)
+    check_number("action_scale", settings.action_scale)
+
+
 def set_frozen(obj: object, key: str, value: Any) -> None:
     """Normalise a field of a frozen dataclass inside its ``__post_init__``."""
     object.__setattr__(obj, key, value)
