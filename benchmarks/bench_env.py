@@ -51,7 +51,7 @@ def main():
     policy = ScriptedPolicy()
     episode_s, successes = [], 0
     for e in episodes:
-        out = rollout(env, policy, e)
+        out = rollout(env, policy, e, max_steps=80)
         episode_s.append(out["seconds"])
         successes += out["success"]
     env.close()

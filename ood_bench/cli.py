@@ -20,15 +20,18 @@ class CliError(RuntimeError):
 
 
 def _known_errors() -> tuple[type[BaseException], ...]:
-    from .assets import AssetError
-    from .objects import UnknownObject
-    from .policies.base import PolicyError
-    from .records import RunError
-    from .results import ResultsError
-    from .suites import SuiteError
+    import importlib
 
-    return (CliError, AssetError, UnknownObject, PolicyError, RunError, ResultsError, SuiteError, FileNotFoundError,
-            ValueError)
+    from .policies.base import PolicyError
+
+    known = [CliError, PolicyError, FileNotFoundError, ValueError]
+    for module, name in (("assets", "AssetError"), ("objects", "UnknownObject"), ("records", "RunError"),
+                         ("results", "ResultsError"), ("suites", "SuiteError")):
+        try:
+            known.append(getattr(importlib.import_module(f".{module}", __package__), name))
+        except ImportError:  # a policy-only environment (`serve` from .venv-<name>): those errors cannot occur there
+            pass
+    return tuple(known)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -111,9 +114,13 @@ def cmd_list(args) -> int:
         for name in suites.suite_names():
             print(f"  {name:12s} {len(suites.episodes(name)):4d} episodes")
     if what in ("policies", "all"):
-        print("policies:")
+        from .policies import load_policy_config
+        from .policies.protocol import protocol_of
+
+        print("policies (protocol: physics / control frequency, steps per episode):")
         for name in list_policies():
-            print(f"  {name}")
+            config = load_policy_config(name)
+            print(f"  {name:18s} {str(config['display_name']):20s} {protocol_of(config).label()}")
     if what in ("envs", "all"):
         print("env ids (gym.make('ood_bench:<id>')):")
         for name in ENV_IDS:
@@ -197,7 +204,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--results-dir", default=str(paths.results_root()), help="where run folders go")
     p.add_argument("--checkpoint", help="checkpoint path or hub id overriding the policy config")
     p.add_argument("--set", nargs="+", metavar="KEY=VALUE", help="override policy config values")
-    p.add_argument("--max-steps", type=int, default=80)
+    p.add_argument("--max-steps", type=int, help="control steps per episode (default: the policy's protocol, 80)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_run)
 

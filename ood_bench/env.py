@@ -6,6 +6,10 @@ xy and orientation, robot texture variant, distractors with poses, seed): the ob
 observation is rendered with no further simulation step. The observation's overhead image is
 green-screened with SIMPLER's real photo: robot and objects stay rendered, table and floor are replaced.
 
+Physics runs at 513 Hz and control at 3 Hz (SIMPLER's RT-1 / OpenVLA protocol); a policy published with
+another protocol gets it through ManiSkill's ``sim_config``: ``PickEnv(sim_config=dict(sim_freq=501,
+control_freq=3))`` (Octo), which also sets the settling time steps and the controller's substeps.
+
 Reset options: ``{"episode": EpisodeSpec | dict}``, or partial overrides of the env's defaults:
 ``{"obj_init_xy": (x, y), "robot_texture": str, "orientation": str}``.
 """
@@ -165,7 +169,7 @@ class PickEnv(BaseEnv):
         self._robot_bodies = set(id(link) for link in self.agent.px.get_links())
 
     def _settle(self, seconds: float):
-        for _ in range(int(SIM_FREQ * seconds)):
+        for _ in range(int(self.sim_freq * seconds)):  # as SIMPLER: int(sim_freq * t) steps at this sim_freq
             self.scene.px.step()
 
     def _initialize_episode(self, env_idx, options: dict):

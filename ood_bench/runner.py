@@ -1,6 +1,9 @@
 """Rollouts: run a policy on a suite's episodes and record one result per episode, resumably, in parallel.
 
-Each episode runs for 80 control steps (SIMPLER's TimeLimit) or until the policy predicts termination;
+The policy's protocol (``protocol:`` in its config, or the served policy's for ``remote://``) sets the env's
+physics and control frequency and the episode length: 80 control steps (SIMPLER's TimeLimit) unless the
+policy predicts termination. run.json and every record carry it.
+Each episode runs for its protocol's steps or until the policy predicts termination;
 its record holds SIMPLER's value of ``success`` at the last step, whether the target was ever grasped
 (and ever grasped for 5 consecutive steps), whether it was lifted at the last step, and the count of
 significantly-lifted steps. A policy that raises, returns NaN or a wrong-shaped action fails that episode
@@ -17,7 +20,7 @@ import re
 import time
 import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
@@ -25,10 +28,10 @@ from pathlib import Path
 import numpy as np
 
 from . import paths
+from .policies.protocol import Protocol
 from .records import RunError, RunStore
 from .suites import Episode
 
-MAX_STEPS = 80
 
 
 @dataclass
@@ -44,7 +47,7 @@ class RunConfig:
     overwrite: bool = False
     checkpoint: str | None = None
     policy_overrides: dict = field(default_factory=dict)
-    max_steps: int = MAX_STEPS
+    max_steps: int | None = None  # overrides the protocol's max_episode_steps
     progress: bool = True
 
     @property
@@ -127,7 +130,7 @@ def _info_scalars(info: dict) -> dict:
     return out
 
 
-def rollout(env, policy, episode: Episode, max_steps: int = MAX_STEPS, video_dir: Path | None = None) -> dict:
+def rollout(env, policy, episode: Episode, max_steps: int, video_dir: Path | None = None) -> dict:
     """Run one episode; returns its outcome fields (success, grasped, ..., steps, seconds, error)."""
     start = time.perf_counter()
     outcome = dict(success=False, grasped=False, consecutive_grasp=False, lifted=False, n_lift_significant=0,
@@ -144,7 +147,8 @@ def rollout(env, policy, episode: Episode, max_steps: int = MAX_STEPS, video_dir
         except Exception as err:  # noqa: BLE001 - a failing policy fails its episode, not the run
             raise PolicyFailure(_one_line(err)) from err
         for step in range(max_steps):
-            observation = dict(rgb=rgb, instruction=episode.prompt, step=step, state=env.privileged_state())
+            observation = dict(rgb=rgb, instruction=episode.prompt, step=step, episode_index=episode.grid_index,
+                               state=env.privileged_state())
             try:
                 action = check_action(policy.act(observation))
                 terminate = bool(policy.should_terminate())
@@ -189,26 +193,31 @@ class PolicyFailure(RuntimeError):
 _WORKER: dict = {}
 
 
-def _build(policy_name: str, checkpoint: str | None, overrides: dict):
+def make_env(protocol: Protocol):
+    """The pick env at the protocol's physics and control frequency."""
     from .env import PickEnv
+
+    return PickEnv(sim_config=dict(sim_freq=protocol.sim_freq, control_freq=protocol.control_freq))
+
+
+def _build(policy_name: str, checkpoint: str | None, overrides: dict, protocol: Protocol):
     from .policies import make_policy
 
     policy = make_policy(policy_name, checkpoint=checkpoint, **overrides)
-    env = PickEnv()
-    return env, policy
+    return make_env(protocol), policy
 
 
-def _init_worker(policy_name, checkpoint, overrides):
+def _init_worker(policy_name, checkpoint, overrides, protocol):
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    _WORKER["args"] = (policy_name, checkpoint, overrides)
-    _WORKER["env"], _WORKER["policy"] = _build(policy_name, checkpoint, overrides)
+    _WORKER["args"] = (policy_name, checkpoint, overrides, protocol)
+    _WORKER["env"], _WORKER["policy"] = _build(policy_name, checkpoint, overrides, protocol)
 
 
 def _worker_rollout(episode: Episode, max_steps: int, video_dir):
     outcome = rollout(_WORKER["env"], _WORKER["policy"], episode, max_steps, video_dir)
     if outcome["error"].startswith("simulator:"):  # a broken scene: start the next episode from a new env
         _WORKER["env"].close()
-        _WORKER["env"], _ = _build(*_WORKER["args"])
+        _WORKER["env"] = make_env(_WORKER["args"][3])
     return episode.id, outcome
 
 
@@ -244,24 +253,40 @@ def _cuda() -> bool:
         return False
 
 
+def policy_protocol(description: dict, max_steps: int | None = None) -> Protocol:
+    """The protocol a policy's description or config states, with ``max_steps`` replacing its episode length."""
+    from .policies.base import PolicyError
+
+    value = description.get("protocol")
+    if value is None:
+        raise PolicyError(f"policy {description.get('name')!r} states no protocol (sim_freq, control_freq, "
+                          f"max_episode_steps); a server must run the same ood-bench version as the client")
+    protocol = Protocol.from_mapping(value, source=f"policy {description.get('name')!r} protocol")
+    return protocol if max_steps is None else replace(protocol, max_episode_steps=int(max_steps))
+
+
 def run(config: RunConfig, log=print) -> RunSummary:
     from .policies import load_policy_config, make_policy
+    from .policies.registry import apply_overrides
 
     if not config.episodes:
         raise RunError("the selection has no episodes")
     store = RunStore(config.folder)
     probe_policy = make_policy(config.policy, checkpoint=config.checkpoint, **config.policy_overrides) \
         if config.policy.startswith("remote://") else None
-    policy_config = probe_policy.describe() if probe_policy else load_policy_config(config.policy)
     if probe_policy:
+        policy_config = probe_policy.describe()
         probe_policy.close()
-    if config.checkpoint:
-        policy_config = {**policy_config, "checkpoint": config.checkpoint}
+    else:  # the config the policy will be built from, overrides applied
+        policy_config = apply_overrides(load_policy_config(config.policy), config.checkpoint, **config.policy_overrides)
+    protocol = policy_protocol(policy_config, config.max_steps)
+    max_steps = protocol.max_episode_steps
     run_id = config.folder.name
     meta = dict(run_id=run_id, policy=config.policy, suite=config.suite, selection=config.selection,
-                episodes=[e.id for e in config.episodes], policy_config=policy_config, max_steps=config.max_steps,
-                versions=software_versions(), created=datetime.now(timezone.utc).isoformat(timespec="seconds"))
-    existing = store.open(meta, overwrite=config.overwrite)
+                episodes=[e.id for e in config.episodes], policy_config=policy_config, protocol=protocol.as_dict(),
+                max_steps=max_steps, versions=software_versions(),
+                created=datetime.now(timezone.utc).isoformat(timespec="seconds"))
+    existing = store.open(meta, identity_keys=("policy", "suite", "selection", "protocol"), overwrite=config.overwrite)
     done = {r["episode_id"] for r in existing}
     pending = [e for e in config.episodes if e.id not in done]
     video_dir = config.folder / "videos" if config.video else None
@@ -273,14 +298,15 @@ def run(config: RunConfig, log=print) -> RunSummary:
 
     def record_of(episode: Episode, outcome: dict) -> dict:
         return dict(run_id=run_id, policy=config.policy, policy_config=policy_config, **episode.labels(),
-                    **outcome, versions=versions, render_backend=backend, max_steps=config.max_steps,
+                    **outcome, versions=versions, render_backend=backend,
+                    sim_freq=protocol.sim_freq, control_freq=protocol.control_freq, max_steps=max_steps,
                     finished_at=datetime.now(timezone.utc).isoformat(timespec="seconds"))
 
     preflight(pending)
     serial = config.workers <= 1 or len(pending) <= 1
     env = policy = None
     if serial and pending:  # build before the progress bar, so that a bad setting fails cleanly
-        env, policy = _build(config.policy, config.checkpoint, config.policy_overrides)
+        env, policy = _build(config.policy, config.checkpoint, config.policy_overrides, protocol)
     bar = _progress(len(config.episodes), len(config.episodes) - len(pending), config.progress)
     by_id = {e.id: e for e in pending}
     try:
@@ -288,14 +314,14 @@ def run(config: RunConfig, log=print) -> RunSummary:
             if pending:
                 try:
                     for episode in pending:
-                        outcome = rollout(env, policy, episode, config.max_steps, video_dir)
+                        outcome = rollout(env, policy, episode, max_steps, video_dir)
                         store.append(record_of(episode, outcome))
                         successes += outcome["success"]
                         errors += bool(outcome["error"])
                         _advance(bar, successes, log, episode, outcome)
                         if outcome["error"].startswith("simulator:"):
                             env.close()
-                            env, _ = _build(config.policy, config.checkpoint, config.policy_overrides)
+                            env = make_env(protocol)
                 finally:
                     env.close()
                     policy.close()
@@ -304,8 +330,9 @@ def run(config: RunConfig, log=print) -> RunSummary:
 
             ctx = multiprocessing.get_context("spawn")
             with ProcessPoolExecutor(max_workers=config.workers, mp_context=ctx, initializer=_init_worker,
-                                     initargs=(config.policy, config.checkpoint, config.policy_overrides)) as pool:
-                futures = [pool.submit(_worker_rollout, e, config.max_steps, video_dir) for e in pending]
+                                     initargs=(config.policy, config.checkpoint, config.policy_overrides,
+                                               protocol)) as pool:
+                futures = [pool.submit(_worker_rollout, e, max_steps, video_dir) for e in pending]
                 for future in as_completed(futures):
                     episode_id, outcome = future.result()
                     store.append(record_of(by_id[episode_id], outcome))

@@ -6,6 +6,10 @@ description: OpenVLA-7B (Open X-Embodiment mixture), Hugging Face custom code
 adapter: openvla
 extra: openvla                    # pip install 'ood-bench[openvla]'
 checkpoint: openvla/openvla-7b    # Hugging Face id or a local directory (--checkpoint PATH_OR_ID)
+protocol:                         # SimplerEnv's RT-1 / OpenVLA visual-matching scripts
+  sim_freq: 513
+  control_freq: 3
+  max_episode_steps: 80
 unnorm_key: fractal20220817_data  # BOUNDS_Q99 statistics inside the checkpoint's config
 prompt_format: raw                # raw: the bare instruction, as SimplerEnv/ReVLA pass it;
                                   # openvla_template: "In: What action should the robot take to ...?\nOut:"

@@ -9,6 +9,10 @@ description: ReVLA variant 'D gradual' (paper Tables II-III)
 adapter: openvla
 extra: openvla                    # pip install 'ood-bench[openvla]'
 checkpoint: Sombit/openvla_flip_dino_gradual  # inferred from the name (see above)
+protocol:                         # SimplerEnv's RT-1 / OpenVLA visual-matching scripts
+  sim_freq: 513
+  control_freq: 3
+  max_episode_steps: 80
 unnorm_key: fractal20220817_data  # BOUNDS_Q99 statistics inside the checkpoint's config
 prompt_format: raw                # raw: the bare instruction, as SimplerEnv/ReVLA pass it;
                                   # openvla_template: "In: What action should the robot take to ...?\nOut:"

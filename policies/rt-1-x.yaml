@@ -8,6 +8,10 @@ extra: rt1                        # pip install 'ood-bench[rt1]'
 # (gs://gdm-robotics-open-x-embodiment/open_x_embodiment_and_rt_x_oss/rt_1_x_tf_trained_for_002272480_step.zip),
 # found relative to the working directory or to $OOD_BENCH_CHECKPOINT_DIR.
 checkpoint: rt_1_x_tf_trained_for_002272480_step
+protocol:                         # SimplerEnv's scripts/rt1_pick_coke_can_visual_matching.sh
+  sim_freq: 513
+  control_freq: 3
+  max_episode_steps: 80
 language_encoder: https://tfhub.dev/google/universal-sentence-encoder-large/5   # or a local copy
 image_size: [320, 256]            # width, height
 resize: bilinear_pad              # tf.image.resize_with_pad, then tf.cast (640x512 -> a plain 2x bilinear downscale)

@@ -6,6 +6,10 @@ description: privileged scripted grasp-and-lift policy (reads simulator state)
 adapter: scripted
 extra: null                       # no extra: part of the base install
 checkpoint: null                  # nothing to load
+protocol:                         # the scene's own protocol (SIMPLER's visual matching)
+  sim_freq: 513
+  control_freq: 3
+  max_episode_steps: 80
 
 # Tunables of the oracle (ood_bench/policies/scripted.py reads them from here; override with --set KEY=VALUE)
 hover_m: 0.08  # approach this far above the grasp point before descending
@@ -45,4 +49,3 @@ retry: true
 retry_min_steps_left: 22  # no retry when fewer steps than this are left
 release_steps: 2  # gripper -1 (and back up) for this many steps before a retry
 retry_hover_m: 0.05
-episode_steps: 80

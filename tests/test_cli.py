@@ -68,7 +68,8 @@ def faulty_policy_dir(tmp_path):
     shutil.copy(policy_dir() / "scripted.yaml", folder / "scripted.yaml")
     for name, cls in (("raises", "RaisingPolicy"), ("nan", "NaNPolicy"), ("wrong-shape", "WrongShapePolicy")):
         (folder / f"{name}.yaml").write_text(
-            f"name: {name}\ndisplay_name: {name}\nadapter: 'faulty_policies:{cls}'\ncheckpoint: null\nextra: null\n")
+            f"name: {name}\ndisplay_name: {name}\nadapter: 'faulty_policies:{cls}'\ncheckpoint: null\nextra: null\n"
+            "protocol: {sim_freq: 513, control_freq: 3, max_episode_steps: 80}\n")
     return folder
 
 

@@ -13,7 +13,7 @@ SAMPLE = ["vertical/012", "standing/056", "single/mustard_bottle/004", "distract
 
 @pytest.mark.parametrize("episode_id", SAMPLE)
 def test_scripted_policy_succeeds(env, episode_id):
-    outcome = rollout(env, make_policy("scripted"), suites.find_episode(episode_id))
+    outcome = rollout(env, make_policy("scripted"), suites.find_episode(episode_id), max_steps=80)
     assert outcome["error"] == ""
     assert outcome["success"], outcome
     assert outcome["grasped"] and outcome["n_lift_significant"] >= 5 and outcome["steps"] == 80

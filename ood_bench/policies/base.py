@@ -13,6 +13,8 @@ The observation the runner passes is a dict:
     {"rgb": uint8 array (512, 640, 3), overhead camera after the green screen,
      "instruction": str,
      "step": int, 0 at the first step of the episode,
+     "episode_index": int, the episode's place in SimplerEnv's per-process loop (its grid position, x outer,
+                      y inner; optional: only Octo's SimplerEnv-style PRNG reads it),
      "state": dict of privileged simulator state (only the scripted policy reads it)}
 
 This module imports numpy only, so that ``import ood_bench.policies`` works in a policy-only
@@ -118,6 +120,7 @@ class Policy(abc.ABC):
             "adapter": config.get("adapter"),
             "class": f"{cls.__module__}:{cls.__qualname__}",
             "checkpoint": config.get("checkpoint"),
+            "protocol": _jsonable(config.get("protocol")),
             "config": _jsonable(config),
         }
 

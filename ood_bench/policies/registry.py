@@ -17,6 +17,7 @@ from typing import Any
 import yaml
 
 from .base import Policy, PolicyError, UnknownPolicy
+from .protocol import protocol_of
 
 POLICY_DIR_ENV = "OOD_BENCH_POLICY_DIR"
 REMOTE_PREFIX = "remote://"
@@ -30,7 +31,7 @@ ADAPTERS = {
 
 REMOTE_OPTIONS = frozenset({"timeout_s", "connect_timeout_s"})
 
-REQUIRED_KEYS = ("name", "display_name", "adapter", "checkpoint", "extra")
+REQUIRED_KEYS = ("name", "display_name", "adapter", "checkpoint", "extra", "protocol")
 
 
 def policy_dir() -> Path:
@@ -65,6 +66,7 @@ def load_policy_config(name: str) -> dict[str, Any]:
         raise PolicyError(f"{path}: missing {', '.join(missing)}")
     if config["name"] != name:
         raise PolicyError(f"{path}: name is {config['name']!r}, expected {name!r} (the file name)")
+    protocol_of(config)  # checked here, so that a bad protocol fails before any model loads
     return config
 
 

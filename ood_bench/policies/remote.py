@@ -175,7 +175,8 @@ class RemotePolicy(Policy):
 
     def describe(self) -> dict[str, Any]:
         record = super().describe()
-        record.update({"uri": self.uri, "timeout_s": self.timeout_s, "server": self.server_description})
+        record.update({"uri": self.uri, "timeout_s": self.timeout_s, "server": self.server_description,
+                       "protocol": self.server_description.get("protocol")})  # the served policy's protocol
         return record
 
 

@@ -123,7 +123,7 @@ class ScriptedPolicy(Policy):
         self.stall_motion = float(c["stall_motion_m"])
         self.stall_hover_drop = float(c["stall_hover_drop_m"])
         self.retry_hover = float(c["retry_hover_m"])
-        self.episode_steps = int(c["episode_steps"])
+        self.episode_steps = int(c["protocol"]["max_episode_steps"])  # the episode budget it plans with
         if self.yaw_axis not in ("tool", "base"):
             raise ValueError(f"yaw_axis must be 'tool' or 'base', got {self.yaw_axis!r}")
         if self.turn_sign not in ("auto", "+", "-"):

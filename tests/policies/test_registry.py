@@ -87,7 +87,8 @@ def test_unknown_name_lists_the_known_ones():
 
 
 def _write_config(folder, name, adapter, **extra):
-    lines = [f"name: {name}", f"display_name: {name}", f"adapter: {adapter}", "checkpoint: base-ckpt", "extra: null"]
+    lines = [f"name: {name}", f"display_name: {name}", f"adapter: {adapter}", "checkpoint: base-ckpt", "extra: null",
+             "protocol: {sim_freq: 513, control_freq: 3, max_episode_steps: 80}"]
     lines += [f"{k}: {v}" for k, v in extra.items()]
     (folder / f"{name}.yaml").write_text("\n".join(lines) + "\n")
 
@@ -119,7 +120,7 @@ def test_bad_configs_fail_loudly(tmp_path, monkeypatch):
     with pytest.raises(PolicyError, match="expected 'wrong-name'"):
         load_policy_config("wrong-name")
     (tmp_path / "partial.yaml").write_text("name: partial\nadapter: scripted\n")
-    with pytest.raises(PolicyError, match="missing display_name, checkpoint, extra"):
+    with pytest.raises(PolicyError, match="missing display_name, checkpoint, extra, protocol"):
         load_policy_config("partial")
     _write_config(tmp_path, "not-a-policy", "collections:OrderedDict")
     with pytest.raises(PolicyError, match="not a Policy subclass"):

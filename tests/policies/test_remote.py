@@ -137,11 +137,14 @@ def test_server_by_name_builds_from_the_config(tmp_path, monkeypatch):
     (tmp_path / "counting.yaml").write_text(
         "name: counting\ndisplay_name: Counting\nadapter: policy_testkit:CountingPolicy\n"
         "checkpoint: null\nextra: null\ngripper: 0.25\n"
+        "protocol: {sim_freq: 501, control_freq: 3, max_episode_steps: 80}\n"
     )
     with running_server("counting", overrides={"gripper": 0.75}) as server:
         remote = RemotePolicy(server.uri)
         assert _episode(remote, [0])[0, 6] == 0.75
         assert remote.server_description["name"] == "counting"
+        # the served policy's protocol reaches the client, which the runner applies to the env
+        assert remote.describe()["protocol"] == {"sim_freq": 501, "control_freq": 3, "max_episode_steps": 80}
         remote.close()
 
 
