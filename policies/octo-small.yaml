@@ -5,9 +5,14 @@ description: Octo-Small (27M), JAX
 adapter: octo
 extra: octo                       # pip install 'ood-bench[octo]'
 checkpoint: rail-berkeley/octo-small  # Hugging Face id (loaded as hf://...) or a local directory
+protocol:                         # SimplerEnv's scripts/octo_pick_coke_can_visual_matching.sh:
+  sim_freq: 501                   #   --sim-freq 501 (RT-1 and OpenVLA: 513)
+  control_freq: 3                 #   --control-freq 3
+  max_episode_steps: 80           #   --max-episode-steps 80
 unnorm_key: fractal20220817_data  # mean/std of dataset_statistics[unnorm_key]["action"], all 7 dims
 image_size: [256, 256]            # width, height
-resize: lanczos                   # Pillow LANCZOS (SimplerEnv: tf lanczos3 with antialias; see conversions.py)
+resize: lanczos                   # TF lanczos3 with antialias (SimplerEnv's) where TensorFlow imports, else Pillow LANCZOS;
+                                  # lanczos_tf / lanczos_pillow force one (the record names the one that ran)
 gripper: sticky_relative          # SimplerEnv's relative gripper, held for sticky_repeat steps
 sticky_repeat: 15
 history: 2                        # frames per step (the first step sends 1, pad mask all ones)
@@ -15,5 +20,7 @@ action_horizon: 4                 # actions per predicted chunk
 ensemble: 4                       # chunks averaged per step (1 = execute each chunk's first action)
 ensemble_temperature: 0.0         # weights exp(-t * i), i = 0 for the oldest: 0 = uniform average
 seed: 0                           # jax.random.PRNGKey(seed), split 5 times, then once per step
-rng_per_episode: true             # rebuild the key at every reset (SimplerEnv: once per process)
+rng: simpler_process              # simpler_process: the key SimplerEnv's process holds at this episode (its place in
+                                  # the position loop x 80 splits), so results match the published protocol in
+                                  # any run order; per_episode: the same fresh key for every episode
 action_scale: 1.0

@@ -8,7 +8,8 @@ resizes, imported where used), so that each is unit-tested on hand-computed case
 - unnormalisation: OpenVLA's BOUNDS_Q99, Octo's mean/std;
 - the gripper: SimplerEnv's relative "sticky" gripper (Octo, OpenVLA), RT-1's small-value filter;
 - Octo's image history and action ensemble;
-- image resizes: OpenVLA 224x224 INTER_AREA, Octo 256x256 Lanczos, RT-1 320x256 resize-with-pad;
+- image resizes: OpenVLA 224x224 INTER_AREA, Octo 256x256 Lanczos-3 (TF or Pillow), RT-1 320x256
+  resize-with-pad;
 - prompt formatting: the raw instruction (SimplerEnv, ReVLA) or OpenVLA's template.
 
 Image sizes are given as (width, height), as OpenCV and Pillow take them.
@@ -259,19 +260,54 @@ def resize_area(image: np.ndarray, size: tuple[int, int] = (224, 224)) -> np.nda
     return cv2.resize(_check_image(image), tuple(int(s) for s in size), interpolation=cv2.INTER_AREA)
 
 
-def resize_lanczos(image: np.ndarray, size: tuple[int, int] = (256, 256)) -> np.ndarray:
-    """Octo's resize, done with Pillow's LANCZOS filter.
+LANCZOS_BACKENDS = ("lanczos", "lanczos_tf", "lanczos_pillow")  # the ``resize`` settings of Octo's config
+LANCZOS_DESCRIPTIONS = {
+    "tensorflow": "tf.image.resize lanczos3 antialias, rounded (SimplerEnv's)",
+    "pillow": "Pillow LANCZOS (TensorFlow not importable; SimplerEnv: tf lanczos3 antialias)",
+}
 
-    SimplerEnv uses ``tf.image.resize(..., method="lanczos3", antialias=True)``, then round and
-    clip to uint8. Pillow's LANCZOS is the same filter (Lanczos, a = 3) and, like TF with
-    ``antialias=True``, widens the kernel by the downscale factor. Pillow was chosen over
-    ``cv2.INTER_LANCZOS4``, which is a = 4 and does not widen the kernel when shrinking (it
-    aliases). The remaining difference to TF is rounding: Pillow accumulates in fixed point on
-    uint8 and TF in float32, so pixels can differ by a grey level or two.
+
+def lanczos_backend(setting: str = "lanczos") -> str:
+    """Which library resizes for Octo: ``"tensorflow"`` or ``"pillow"``.
+
+    ``lanczos`` takes TensorFlow whenever it imports (octo's environment has it) and Pillow otherwise;
+    ``lanczos_tf`` and ``lanczos_pillow`` force one (``lanczos_tf`` fails without TensorFlow).
     """
+    if setting == "lanczos_pillow":
+        return "pillow"
+    if setting not in ("lanczos", "lanczos_tf"):
+        raise ValueError(f"unknown Lanczos resize {setting!r}; known: {', '.join(LANCZOS_BACKENDS)}")
+    try:
+        import tensorflow  # noqa: F401
+    except ImportError:
+        if setting == "lanczos_tf":
+            raise
+        return "pillow"
+    return "tensorflow"
+
+
+def resize_lanczos(image: np.ndarray, size: tuple[int, int] = (256, 256), backend: str = "pillow") -> np.ndarray:
+    """Octo's resize to ``size`` (width, height) with a Lanczos-3 filter.
+
+    ``backend="tensorflow"`` is SimplerEnv's call exactly: ``tf.image.resize(..., method="lanczos3",
+    antialias=True)``, then round, clip and cast to uint8. ``backend="pillow"`` is the fallback where TF
+    is not installed: Pillow's LANCZOS is the same filter (a = 3) and, like TF with ``antialias=True``,
+    widens the kernel by the downscale factor (``cv2.INTER_LANCZOS4`` is a = 4 and aliases when shrinking).
+    Pillow accumulates in fixed point on uint8 and TF in float32, so on a rendered frame pixels differ by
+    a few grey levels (most by 0 or 1).
+    """
+    image = _check_image(image)
+    width, height = (int(s) for s in size)
+    if backend == "tensorflow":
+        import tensorflow as tf
+
+        resized = tf.image.resize(image, size=(height, width), method="lanczos3", antialias=True)
+        return tf.cast(tf.clip_by_value(tf.round(resized), 0, 255), tf.uint8).numpy()
+    if backend != "pillow":
+        raise ValueError(f"unknown resize backend {backend!r}; known: tensorflow, pillow")
     from PIL import Image
 
-    resized = Image.fromarray(_check_image(image)).resize(tuple(int(s) for s in size), Image.Resampling.LANCZOS)
+    resized = Image.fromarray(image).resize((width, height), Image.Resampling.LANCZOS)
     return np.asarray(resized, dtype=np.uint8)
 
 

@@ -1,15 +1,27 @@
 """Octo adapter (octo-base, octo-small), as SimplerEnv's ``OctoInference`` for the Google robot.
 
-Per step: resize to 256x256 (Lanczos), push into a 2-frame history with its pad mask, sample a
-chunk of 4 normalised actions with a fresh PRNG key, ensemble the chunks of the last 4 steps
-(uniform average), unnormalise with the mean/std of ``dataset_statistics[unnorm_key]`` on all 7
-dims, turn the Euler rotation into a rotation vector and the gripper into SimplerEnv's relative
-sticky gripper command.
+Written against octo 1.0 (octo-models/octo at 653c54a, the commit SimplerEnv evaluates), whose
+``OctoModel.sample_actions(observations, tasks, pad_mask=None, ..., rng=...)`` reads the history's pad mask
+from ``observations["pad_mask"]``. Octo 1.5 renamed it ``timestep_pad_mask`` (and changed the checkpoints'
+example batch): the adapter refuses a 1.5 model at load time with a one-line error instead of failing at
+the first step.
 
-PRNG: ``PRNGKey(seed)`` split 5 times (SimplerEnv does this to match Octo's server), then one
-split per step. SimplerEnv creates the key once per process, so its sampling noise depends on
-how many episodes ran before; with ``rng_per_episode: true`` (the default here) the key is
-rebuilt at every ``reset``, which makes each episode reproducible on its own, in any order.
+Per step: resize to 256x256 with TF's lanczos3 (antialias), as SimplerEnv does, where TensorFlow is
+importable (it is in octo's environment), else with Pillow's LANCZOS (up to a few grey levels apart; the
+record says which ran); push into a 2-frame history with its pad mask, sample a chunk of 4 normalised
+actions with the next PRNG key, ensemble the chunks of the last 4 steps (uniform average), unnormalise
+with the mean/std of ``dataset_statistics[unnorm_key]`` on all 7 dims, turn the Euler rotation into a
+rotation vector and the gripper into SimplerEnv's relative sticky gripper command.
+
+PRNG (``rng:``): SimplerEnv builds ``PRNGKey(seed)``, splits it 5 times (to match Octo's server), then once
+per step, and never resets it: one process runs the 25 (coke can) or 9 (OOD) positions of one robot
+texture and setting in turn, x outer and y inner, so the key an episode starts from depends on its place
+in that loop. ``simpler_process`` (the default) reproduces that key exactly: an episode at place k starts
+from the key advanced k * max_episode_steps splits (SimplerEnv calls the model once per step, 80 steps an
+episode); the runner passes the place as ``observation["episode_index"]``, so this holds whatever order,
+worker or resume ran the episode. Without it (a caller driving episodes itself) the key simply carries on
+from the previous episode, as in SimplerEnv. ``per_episode`` rebuilds the key at every reset: every
+episode starts from the same key, as SimplerEnv's first episode of each process does.
 
 jax and octo are imported in the constructor, not at module import.
 """
@@ -24,8 +36,9 @@ import numpy as np
 
 from . import conversions
 from .base import Policy, PolicyError, PolicyUnavailable, observation_rgb, one_line
-from .checkpoints import local_checkpoint, looks_like_path
+from .checkpoints import hub_snapshot, local_checkpoint, looks_like_path
 from .extras import require
+from .protocol import protocol_of
 from .settings import (
     as_size,
     check_choice,
@@ -37,6 +50,8 @@ from .settings import (
 )
 
 RNG_PRESPLITS = 5  # SimplerEnv splits the initial key 5 times "to match octo server's inference seeds"
+RNG_MODES = ("simpler_process", "per_episode")
+OCTO_SOURCE = "octo 1.0 (octo-models/octo@653c54a)"
 
 
 @dataclass(frozen=True)
@@ -52,14 +67,14 @@ class OctoSettings:
     ensemble_temperature: float = 0.0
     action_horizon: int = 4
     seed: int = 0
-    rng_per_episode: bool = True
+    rng: str = "simpler_process"
     action_scale: float = 1.0
 
     def __post_init__(self) -> None:
         check_text("checkpoint", self.checkpoint)
         check_text("unnorm_key", self.unnorm_key)
         set_frozen(self, "image_size", as_size("image_size", self.image_size))
-        check_choice("resize", self.resize, ("lanczos",))
+        check_choice("resize", self.resize, conversions.LANCZOS_BACKENDS)
         check_choice("gripper", self.gripper, ("sticky_relative",))
         check_positive_int("sticky_repeat", self.sticky_repeat)
         check_positive_int("history", self.history)
@@ -69,7 +84,7 @@ class OctoSettings:
         check_number("ensemble_temperature", self.ensemble_temperature)
         if isinstance(self.seed, bool) or not isinstance(self.seed, int):
             raise ValueError(f"seed must be an integer, got {self.seed!r}")
-        check_choice("rng_per_episode", self.rng_per_episode, (True, False))
+        check_choice("rng", self.rng, RNG_MODES)
         check_number("action_scale", self.action_scale)
 
 
@@ -83,8 +98,11 @@ class OctoPolicy(Policy):
     def __init__(self, config: Mapping[str, Any]) -> None:
         super().__init__(config)
         self.settings = settings_from_config(OctoSettings, self.config)
+        self.steps_per_episode = protocol_of(self.config).max_episode_steps
         self._jax = require("jax", policy=self.label, extra=self.extra)
         octo_model = require("octo.model.octo_model", policy=self.label, extra=self.extra)
+        check_octo_1_0_api(octo_model.OctoModel)
+        self.resize_backend = conversions.lanczos_backend(self.settings.resize)
         self.source = self._checkpoint_source()
         try:
             self.model = octo_model.OctoModel.load_pretrained(self.source)
@@ -94,10 +112,13 @@ class OctoPolicy(Policy):
                 f"{one_line(exc)[:300]}): download it with `huggingface-cli download "
                 f"{self.settings.checkpoint}` or pass --checkpoint PATH"
             ) from exc
+        check_octo_1_0_checkpoint(self.model, self.settings.checkpoint)
         self.action_mean, self.action_std = self._action_statistics()
         self._new_episode_state()
         self._rng = self._initial_rng()
+        self._episode_keys: dict[int, Any] = {}
         self._task = None
+        self._episode_started = False
 
     def _checkpoint_source(self) -> str:
         checkpoint = self.settings.checkpoint
@@ -108,7 +129,10 @@ class OctoPolicy(Policy):
             raise PolicyUnavailable(
                 f"Octo checkpoint directory {checkpoint!r} does not exist: pass --checkpoint PATH_OR_HUB_ID"
             )
-        return checkpoint if checkpoint.startswith("hf://") else f"hf://{checkpoint}"
+        repo_id = checkpoint.removeprefix("hf://")
+        snapshot = hub_snapshot(repo_id, label=self.label)
+        # octo's load_pretrained("hf://...") downloads the snapshot itself; a cached one loads from disk
+        return snapshot if snapshot is not None else f"hf://{repo_id}"
 
     def _action_statistics(self) -> tuple[np.ndarray, np.ndarray]:
         statistics = self.model.dataset_statistics
@@ -138,9 +162,27 @@ class OctoPolicy(Policy):
         twin.__dict__.update(self.__dict__)
         twin._new_episode_state()
         twin._rng = twin._initial_rng()
+        twin._episode_keys = {}
         twin._task = None
         twin._instruction = None
+        twin._episode_started = False
         return twin
+
+    def episode_key(self, index: int) -> Any:
+        """The key SimplerEnv's process holds when its episode number ``index`` (0-based) starts.
+
+        SimplerEnv splits once per model call, ``max_episode_steps`` calls an episode; keys at episode
+        starts are cached, so a worker pays for each split of its process at most once.
+        """
+        if isinstance(index, bool) or not isinstance(index, (int, np.integer)) or index < 0:
+            raise PolicyError(f"episode_index must be a non-negative integer, got {index!r}")
+        index = int(index)
+        if index not in self._episode_keys:
+            done = max((k for k in self._episode_keys if k < index), default=None)
+            key = self._initial_rng() if done is None else self._episode_keys[done]
+            splits = (index - (0 if done is None else done)) * self.steps_per_episode
+            self._episode_keys[index] = _advance_key(self._jax, key, splits)
+        return self._episode_keys[index]
 
     # Protocol --------------------------------------------------------------------------------
 
@@ -150,14 +192,16 @@ class OctoPolicy(Policy):
         self._history.reset()
         self._ensembler.reset()
         self._gripper.reset()
-        if self.settings.rng_per_episode:
+        self._episode_started = False
+        if self.settings.rng == "per_episode":
             self._rng = self._initial_rng()
 
     def predict_chunk(self, rgb: np.ndarray) -> np.ndarray:
         """The model's normalised action chunk for this step, shape (action_horizon, 7)."""
-        frames, pad_mask = self._history.push(conversions.resize_lanczos(rgb, self.settings.image_size))
+        frame = conversions.resize_lanczos(rgb, self.settings.image_size, backend=self.resize_backend)
+        frames, pad_mask = self._history.push(frame)
         self._rng, key = self._jax.random.split(self._rng)
-        observation = {"image_primary": frames[None], "timestep_pad_mask": pad_mask[None]}
+        observation = {"image_primary": frames[None], "pad_mask": pad_mask[None]}  # octo 1.0's keys
         chunk = np.asarray(self.model.sample_actions(observation, self._task, rng=key), dtype=np.float64)[0]
         expected = (self.settings.action_horizon, 7)
         if chunk.shape != expected:
@@ -166,6 +210,11 @@ class OctoPolicy(Policy):
 
     def act(self, observation: Mapping[str, Any]) -> np.ndarray:
         self._follow_instruction(observation)
+        if not self._episode_started:
+            self._episode_started = True
+            index = observation.get("episode_index")
+            if self.settings.rng == "simpler_process" and index is not None:
+                self._rng = self.episode_key(index)
         chunk = self.predict_chunk(observation_rgb(observation))
         normalized = self._ensembler.add(chunk) if self.settings.ensemble > 1 else chunk[0]
         raw = conversions.unnormalize_mean_std(normalized, self.action_mean, self.action_std)
@@ -185,8 +234,48 @@ class OctoPolicy(Policy):
             {
                 "checkpoint_source": self.source,
                 "unnorm_key": self.settings.unnorm_key,
-                "resize": "Pillow LANCZOS (SimplerEnv: tf lanczos3, antialias)",
-                "rng_per_episode": self.settings.rng_per_episode,
+                "resize_backend": conversions.LANCZOS_DESCRIPTIONS[self.resize_backend],
+                "rng": self.settings.rng,
+                "octo_api": OCTO_SOURCE,
             }
         )
         return record
+
+
+def _advance_key(jax: Any, key: Any, splits: int) -> Any:
+    """``key`` after ``splits`` steps of ``key, _ = jax.random.split(key)``."""
+    if splits == 0:
+        return key
+    return jax.lax.fori_loop(0, splits, lambda _, k: jax.random.split(k)[0], key)
+
+
+def check_octo_1_0_api(model_class: Any) -> None:
+    """Refuse an octo whose ``sample_actions`` is not octo 1.0's (1.5 takes ``timestep_pad_mask``)."""
+    import inspect
+
+    try:
+        parameters = inspect.signature(model_class.sample_actions).parameters
+    except (AttributeError, TypeError, ValueError) as exc:
+        raise PolicyUnavailable(f"the installed octo has no usable OctoModel.sample_actions ({one_line(exc)})") from exc
+    if "pad_mask" not in parameters or "timestep_pad_mask" in parameters:
+        found = "octo 1.5 (sample_actions takes timestep_pad_mask)" if "timestep_pad_mask" in parameters else (
+            f"sample_actions({', '.join(parameters)})")
+        raise PolicyUnavailable(
+            f"the installed octo is {found}, but the Octo adapter follows {OCTO_SOURCE}, as SimplerEnv does: "
+            f"build its environment with `bash scripts/setup_policy_env.sh octo`"
+        )
+
+
+def check_octo_1_0_checkpoint(model: Any, checkpoint: str) -> None:
+    """Refuse a checkpoint whose example batch is not octo 1.0's (observations with a ``pad_mask``)."""
+    try:
+        observation_keys = set(model.example_batch["observation"])
+    except (AttributeError, KeyError, TypeError) as exc:
+        raise PolicyError(f"Octo checkpoint {checkpoint!r} has no example batch of observations ({one_line(exc)})") from exc
+    if "pad_mask" not in observation_keys:
+        hint = " (an octo 1.5 checkpoint: its observations have timestep_pad_mask)" if (
+            "timestep_pad_mask" in observation_keys) else ""
+        raise PolicyUnavailable(
+            f"Octo checkpoint {checkpoint!r} is not an octo 1.0 checkpoint{hint}: the adapter follows {OCTO_SOURCE} "
+            f"and its checkpoints rail-berkeley/octo-base and rail-berkeley/octo-small"
+        )
