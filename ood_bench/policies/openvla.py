@@ -19,7 +19,7 @@ import numpy as np
 
 from . import conversions
 from .base import Policy, PolicyError, PolicyUnavailable, observation_rgb, one_line
-from .checkpoints import local_checkpoint, looks_like_path
+from .checkpoints import hub_snapshot, local_checkpoint, looks_like_path
 from .extras import require
 from .settings import (
     as_size,
@@ -100,7 +100,8 @@ class OpenVLAPolicy(Policy):
             raise PolicyUnavailable(
                 f"{self.label} checkpoint directory {checkpoint!r} does not exist: pass --checkpoint PATH_OR_HUB_ID"
             )
-        return checkpoint  # a Hugging Face id: from the local HF cache, or downloaded
+        # a Hugging Face id: its cached snapshot, or the id itself for transformers to download
+        return hub_snapshot(checkpoint, label=self.label) or checkpoint
 
     def _load(self, transformers: Any) -> tuple[Any, Any]:
         # OpenVLA's remote code is written for transformers 4.40.1, where the auto class is
