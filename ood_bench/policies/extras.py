@@ -14,6 +14,6 @@ def require(module: str, *, policy: str, extra: str) -> ModuleType:
         return importlib.import_module(module)
     except ImportError as exc:
         raise PolicyUnavailable(
-            f"{policy} needs the '{extra}' extra: pip install 'ood-bench[{extra}]' "
-            f"(cannot import {module}: {exc})"
+            f"{policy} needs its framework, in its own environment: bash scripts/setup_policy_env.sh {extra} "
+            f"builds .venv-{extra}; serve the policy from there (cannot import {module}: {exc})"
         ) from exc

@@ -7,11 +7,11 @@ import pytest
 from ood_bench.policies import PolicyError, PolicyUnavailable, make_policy
 
 CASES = [
-    ("openvla", "transformers", "OpenVLA needs the 'openvla' extra: pip install 'ood-bench[openvla]'"),
-    ("revla-ds-flip", "torch", "OpenVLA needs the 'openvla' extra: pip install 'ood-bench[openvla]'"),
-    ("octo-base", "jax", "Octo needs the 'octo' extra: pip install 'ood-bench[octo]'"),
-    ("octo-small", "octo", "Octo needs the 'octo' extra: pip install 'ood-bench[octo]'"),
-    ("rt-1-x", "tensorflow", "RT-1-X needs the 'rt1' extra: pip install 'ood-bench[rt1]'"),
+    ("openvla", "transformers", "OpenVLA needs its framework, in its own environment: bash scripts/setup_policy_env.sh openvla"),
+    ("revla-ds-flip", "torch", "OpenVLA needs its framework, in its own environment: bash scripts/setup_policy_env.sh openvla"),
+    ("octo-base", "jax", "Octo needs its framework, in its own environment: bash scripts/setup_policy_env.sh octo"),
+    ("octo-small", "octo", "Octo needs its framework, in its own environment: bash scripts/setup_policy_env.sh octo"),
+    ("rt-1-x", "tensorflow", "RT-1-X needs its framework, in its own environment: bash scripts/setup_policy_env.sh rt1"),
 ]
 
 
