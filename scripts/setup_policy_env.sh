@@ -4,6 +4,7 @@
 #   bash scripts/setup_policy_env.sh openvla   # OpenVLA / OpenVLA-fractal / ReVLA: torch, transformers 4.40.1
 #   bash scripts/setup_policy_env.sh rt1       # RT-1-X: tensorflow 2.15, tf-agents 0.19, tensorflow-hub 0.16
 #   bash scripts/setup_policy_env.sh octo      # Octo 1.0 (octo-models/octo at 653c54a, cloned from GitHub)
+#   bash scripts/setup_policy_env.sh rt1 --with-tests   # also pytest, for the tests that run inside it
 #
 # The environment holds ood-bench's policies part (installed with --no-deps: no simulator, no pandas) with the
 # `policies` extra of pyproject.toml, plus the framework at the versions its checkpoints need (the extra of
@@ -20,10 +21,18 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 name="${1:-}"
+with_tests="${2:-}"
 case "$name" in
   openvla | rt1 | octo) ;;
   *)
-    echo "usage: bash scripts/setup_policy_env.sh openvla|rt1|octo" >&2
+    echo "usage: bash scripts/setup_policy_env.sh openvla|rt1|octo [--with-tests]" >&2
+    exit 2
+    ;;
+esac
+case "$with_tests" in
+  "" | --with-tests) ;;
+  *)
+    echo "usage: bash scripts/setup_policy_env.sh openvla|rt1|octo [--with-tests]" >&2
     exit 2
     ;;
 esac
@@ -58,6 +67,9 @@ PY
 requirements="$(mktemp)"
 trap 'rm -f "$requirements"' EXIT
 extra policies > "$requirements"
+if [ -n "$with_tests" ]; then
+  echo pytest >> "$requirements"
+fi
 
 case "$name" in
   openvla | rt1)

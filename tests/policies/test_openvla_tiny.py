@@ -8,8 +8,6 @@ computed by hand below.
 """
 
 import json
-import shutil
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,56 +19,13 @@ from ood_bench.policies import PolicyError, PolicyUnavailable, make_policy  # no
 from ood_bench.policies.conversions import euler_xyz_to_axis_angle  # noqa: E402
 from ood_bench.policies.openvla import OpenVLAPolicy  # noqa: E402
 
-HERE = Path(__file__).resolve().parent
-
-NORM_STATS = {
-    "fractal20220817_data": {
-        "action": {
-            "q01": [-0.1, -0.2, -0.3, -0.4, -0.5, -0.6, 0.0],
-            "q99": [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 1.0],
-            "mask": [True, True, True, True, True, True, False],
-        }
-    }
-}
-
-# rows: x, y, z, roll, pitch, yaw, open gripper; columns: mean R, mean G, mean B, 1
-WEIGHTS = [
-    [0.0, 0.0, 0.0, 0.5],  # x: 0.5*(0.5+1)*0.2 - 0.1 = 0.05
-    [0.0, 0.0, 0.0, -0.5],  # y: 0.5*(-0.5+1)*0.4 - 0.2 = -0.1
-    [0.0, 1.0, 0.0, -0.5],  # z: G=0 -> -0.15, G=1 -> +0.15
-    [0.0, 0.0, 0.0, 0.5],  # roll: 0.5*1.5*0.8 - 0.4 = 0.2
-    [0.0, 0.0, 0.0, 0.0],  # pitch: the midpoint, 0
-    [0.0, 0.0, 0.0, 0.5],  # yaw: 0.5*1.5*1.2 - 0.6 = 0.3
-    [1.0, 0.0, 0.0, 0.0],  # open = mean R (unmasked: not unnormalised)
-]
-
-
-def _auto_model_class_name():
-    # the class OpenVLAPolicy loads with: AutoModelForVision2Seq in transformers 4.x, renamed in 5.x
-    legacy = hasattr(transformers, "AutoModelForVision2Seq")
-    return "AutoModelForVision2Seq" if legacy else "AutoModelForImageTextToText"
-
-
 @pytest.fixture(scope="module")
 def tiny_checkpoint(tmp_path_factory):
-    from tiny_openvla.configuration_tinyvla import TinyVLAConfig
-    from tiny_openvla.modeling_tinyvla import TinyVLAForActionPrediction
+    from tiny_openvla.build import auto_model_class_name, build
 
-    folder = tmp_path_factory.mktemp("tiny_openvla")
-    TinyVLAConfig.register_for_auto_class()
-    TinyVLAForActionPrediction.register_for_auto_class(_auto_model_class_name())
-    model = TinyVLAForActionPrediction(TinyVLAConfig(norm_stats=NORM_STATS, image_size=224))
-    with torch.no_grad():
-        model.head.weight.copy_(torch.tensor(WEIGHTS))
-    model.save_pretrained(folder)  # writes config.json (with auto_map), the weights and the code files
-
-    shutil.copy(HERE / "tiny_openvla" / "processing_tinyvla.py", folder)
-    processor_auto_map = {"AutoProcessor": "processing_tinyvla.TinyVLAProcessor"}
-    (folder / "preprocessor_config.json").write_text(
-        json.dumps({"image_size": 224, "processor_class": "TinyVLAProcessor", "auto_map": processor_auto_map})
-    )
+    folder = build(tmp_path_factory.mktemp("tiny_openvla"))
     config = json.loads((folder / "config.json").read_text())
-    assert set(config["auto_map"]) >= {"AutoConfig", _auto_model_class_name()}
+    assert set(config["auto_map"]) >= {"AutoConfig", auto_model_class_name()}
     assert (folder / "modeling_tinyvla.py").exists() and (folder / "configuration_tinyvla.py").exists()
     return folder
 

@@ -1,4 +1,7 @@
-"""Where TensorFlow is installed (the octo and rt1 extras), compare the resizes with SimplerEnv's TF calls."""
+"""Where TensorFlow is installed (.venv-rt1, .venv-octo), compare the resizes with SimplerEnv's TF calls.
+
+test_policy_envs.py runs this file in .venv-rt1, so it is not skipped in CI.
+"""
 
 import numpy as np
 import pytest
@@ -24,8 +27,20 @@ def test_rt1_resize_with_pad_equals_tensorflow():
     np.testing.assert_array_equal(c.resize_with_pad(frame, (320, 256)), expected)
 
 
-def test_octo_lanczos_is_within_one_grey_level_of_tensorflow():
-    frame = _rendered_like_frame()
+def _simpler_env_octo_resize(frame):
     resized = tf.image.resize(frame, (256, 256), method="lanczos3", antialias=True)
-    expected = tf.cast(tf.clip_by_value(tf.round(resized), 0, 255), tf.uint8).numpy()
-    assert np.abs(c.resize_lanczos(frame, (256, 256)).astype(int) - expected).max() <= 1
+    return tf.cast(tf.clip_by_value(tf.round(resized), 0, 255), tf.uint8).numpy()
+
+
+def test_octo_resize_is_tensorflows_lanczos3_where_tensorflow_imports():
+    assert c.lanczos_backend("lanczos") == "tensorflow" and c.lanczos_backend("lanczos_pillow") == "pillow"
+    frame = _rendered_like_frame()
+    np.testing.assert_array_equal(c.resize_lanczos(frame, (256, 256), backend="tensorflow"),
+                                  _simpler_env_octo_resize(frame))
+
+
+def test_pillow_fallback_is_within_a_few_grey_levels_of_tensorflow():
+    frame = _rendered_like_frame()
+    difference = np.abs(c.resize_lanczos(frame, (256, 256), backend="pillow").astype(int)
+                        - _simpler_env_octo_resize(frame))
+    assert difference.max() <= 4 and (difference > 0).mean() < 0.2
