@@ -102,7 +102,10 @@ class OctoPolicy(Policy):
         self._jax = require("jax", policy=self.label, extra=self.extra)
         octo_model = require("octo.model.octo_model", policy=self.label, extra=self.extra)
         check_octo_1_0_api(octo_model.OctoModel)
-        self.resize_backend = conversions.lanczos_backend(self.settings.resize)
+        try:
+            self.resize_backend = conversions.lanczos_backend(self.settings.resize)
+        except ImportError as exc:
+            raise PolicyUnavailable(f"resize: lanczos_tf needs TensorFlow ({one_line(exc)}); use resize: lanczos") from exc
         self.source = self._checkpoint_source()
         try:
             self.model = octo_model.OctoModel.load_pretrained(self.source)

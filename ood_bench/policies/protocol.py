@@ -54,7 +54,10 @@ class Protocol:
         if unknown or missing:
             problems = [f"unknown {', '.join(unknown)}"] * bool(unknown) + [f"missing {', '.join(missing)}"] * bool(missing)
             raise PolicyError(f"{source}: {'; '.join(problems)} (expected {', '.join(KEYS)})")
-        return cls(**{key: value[key] for key in KEYS})
+        try:
+            return cls(**{key: value[key] for key in KEYS})
+        except PolicyError as exc:
+            raise PolicyError(f"{source}: {exc}") from None
 
 
 def protocol_of(config: Mapping[str, Any]) -> Protocol:
