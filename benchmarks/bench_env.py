@@ -24,7 +24,7 @@ def main():
     from ood_bench import suites
     from ood_bench.env import PickEnv
     from ood_bench.policies import make_policy
-    from ood_bench.runner import rollout
+    from ood_bench.rollout import rollout
 
     t = time.perf_counter()
     env = PickEnv()

@@ -92,7 +92,7 @@ def cmd_table(args) -> int:
 
 
 def cmd_list(args) -> int:
-    from .policies import list_policies
+    from .policies import list_policies, load_policy_config
     from .registration import ENV_IDS
 
     what = args.what
@@ -104,9 +104,11 @@ def cmd_list(args) -> int:
             contents = targets.get(name) or " + ".join(groups[name])
             print(f"  {name:12s} {len(suites.episodes(name)):4d} episodes  {contents}")
     if what in ("policies", "all"):
-        print("policies:")
+        print(f"policies (protocol: physics / control frequency, steps per episode; the benchmark's is "
+              f"{protocol.default().label()}):")
         for name in list_policies():
-            print(f"  {name}")
+            config = load_policy_config(name)
+            print(f"  {name:18s} {str(config['display_name']):20s} {protocol.for_policy(config).label()}")
     if what in ("envs", "all"):
         print("env ids (gym.make('ood_bench:<id>')):")
         for name in ENV_IDS:
@@ -227,8 +229,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--results-dir", default=str(paths.results_root()), help="where run folders go")
     p.add_argument("--checkpoint", help="checkpoint path or hub id overriding the policy config")
     p.add_argument("--set", nargs="+", metavar="KEY=VALUE", help="override policy config values")
-    p.add_argument("--max-steps", type=positive_int, default=protocol.horizon(),
-                   help="control steps per episode (default: the benchmark's horizon, %(default)s)")
+    p.add_argument("--max-steps", type=positive_int,
+                   help="control steps per episode (default: the policy's protocol, %s)" % protocol.horizon())
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_run)
 

@@ -6,6 +6,11 @@ xy and orientation, robot texture variant, distractors with poses, seed): the ob
 observation is rendered with no further simulation step. The observation's overhead image is
 green-screened with SIMPLER's real photo: robot and objects stay rendered, table and floor are replaced.
 
+Physics and control run at the benchmark protocol's frequencies (``scenes/suites.yaml``: 513 Hz and 3 Hz,
+SIMPLER's RT-1 / OpenVLA protocol); a policy published with another protocol gets it through ManiSkill's
+``sim_config``: ``PickEnv(sim_config=dict(sim_freq=501, control_freq=3))`` (Octo), which also sets the
+settling time steps and the controller's substeps.
+
 Reset options: ``{"episode": EpisodeSpec | dict}``, or partial overrides of the env's defaults:
 ``{"obj_init_xy": (x, y), "robot_texture": str, "orientation": str}``.
 """
@@ -19,15 +24,14 @@ from gymnasium.utils import seeding as gym_seeding
 from mani_skill.envs.sapien_env import BaseEnv
 from mani_skill.utils.structs.types import DefaultMaterialsConfig, SceneConfig, SimConfig
 
-from . import objects, scene
+from . import objects, protocol, scene
 from .episode import (COKE_CAN_ORIENTATIONS, IDENTITY_QUAT, SIMPLER_DROP_HEIGHT, SIMPLER_XY_RANGE, EpisodeSpec,
                       PlacedObject)
 from .metrics import PickProgress, is_grasped
 from .robot import BASE_POSE, CAMERA_SIZE, CAMERA_UID, CONTROL_MODE, FINGER_LINKS, PARKED_POSE, agent_for_texture
 from .sapien_handles import rigid_body, sapien_object
 
-SIM_FREQ = 513
-CONTROL_FREQ = 3
+PROTOCOL = protocol.default()  # the default sim and control frequency (scenes/suites.yaml)
 SETTLE_SECONDS = (0.5, 0.5)  # locked, then free
 EXTRA_SETTLE_SECONDS = 1.5  # if the target still moves
 STILL_LINEAR, STILL_ANGULAR = 1e-3, 1e-2
@@ -87,7 +91,7 @@ class PickEnv(BaseEnv):
       SAPIEN 3.0.3, with ReVLA's YCB targets and distractor layouts.
     """
 
-    metadata = {**BaseEnv.metadata, "render_fps": CONTROL_FREQ}
+    metadata = {**BaseEnv.metadata, "render_fps": PROTOCOL.control_freq}
     SUPPORTED_OBS_MODES = ["rgb+segmentation", "state_dict", "none"]
     SUPPORTED_REWARD_MODES = ["sparse", "none"]
 
@@ -124,7 +128,7 @@ class PickEnv(BaseEnv):
     @property
     def _default_sim_config(self):
         return SimConfig(
-            sim_freq=SIM_FREQ, control_freq=CONTROL_FREQ,
+            sim_freq=PROTOCOL.sim_freq, control_freq=PROTOCOL.control_freq,
             scene_config=SceneConfig(solver_position_iterations=25, solver_velocity_iterations=1, enable_pcm=False,
                                      contact_offset=0.02, enable_tgs=True),
             default_materials_config=DefaultMaterialsConfig(static_friction=1.0, dynamic_friction=1.0, restitution=0.0),
@@ -211,7 +215,7 @@ class PickEnv(BaseEnv):
         self._robot_bodies = set(id(sapien_object(link)) for link in self.agent.robot.get_links())
 
     def _settle(self, seconds: float):
-        for _ in range(int(SIM_FREQ * seconds)):
+        for _ in range(int(self.sim_freq * seconds)):  # as SIMPLER: int(sim_freq * t) steps at this sim_freq
             self.scene.px.step()
 
     def _initialize_episode(self, env_idx, options: dict):

@@ -3,8 +3,12 @@
 # Episode ids are stable: <suite>/<NNN> for the coke-can suites and <setting>/<target>/<NNN> for the OOD
 # settings, numbered robot texture outer, then x, then y (x outer, y inner as in SIMPLER's scripts, one run per
 # robot texture).
-episode:  # SIMPLER's visual-matching protocol (DESIGN.md section 1)
-  horizon: 80                  # control steps (SIMPLER's TimeLimit); the metrics at the last step count
+protocol:  # SIMPLER's visual-matching protocol (DESIGN.md section 1), as SimplerEnv's RT-1 and OpenVLA scripts run it.
+           # A policy published with another states only what differs in the `protocol:` of its policies/<name>.yaml
+  sim_freq: 513                # physics steps per second
+  control_freq: 3              # policy actions per second (513 / 3 = 171 physics substeps each)
+  max_episode_steps: 80        # control steps (SIMPLER's TimeLimit); the metrics at the last step count
+episode:
   instruction: pick {prompt}   # the language instruction; {prompt} is the target's prompt in scenes/objects.yaml
   table_height: 0.87           # m, top of the table (SIMPLER's scene_table_height)
 grids:

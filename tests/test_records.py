@@ -8,7 +8,8 @@ import pytest
 
 from ood_bench.records import REQUIRED_COLUMNS, RecordsError, RunError, RunStore, clean_records, load_records, read_records
 from recordkit import rec
-from ood_bench.runner import check_action, default_run_name
+from ood_bench.rollout import check_action
+from ood_bench.runner import default_run_name
 
 META = dict(policy="scripted", suite="single", selection={})
 

@@ -13,10 +13,12 @@ The observation the runner passes is a dict:
     {"rgb": uint8 array (512, 640, 3), overhead camera after the green screen,
      "instruction": str,
      "step": int, 0 at the first step of the episode,
+     "episode_index": int, the episode's place in SimplerEnv's per-process loop (its grid position, x outer,
+                      y inner; optional: only Octo's SimplerEnv-style PRNG reads it),
      "state": dict of privileged simulator state (only the scripted policy reads it)}
 
-This module imports numpy only (and ``ood_bench.errors``), so that ``import ood_bench.policies`` works in a policy-only
-environment.
+This module imports numpy only (and ``ood_bench.errors`` and ``ood_bench.protocol``, plain data), so that
+``import ood_bench.policies`` works in a policy-only environment.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import protocol
 from ..errors import OodBenchError
 
 ACTION_SHAPE = (7,)
@@ -117,6 +120,7 @@ class Policy(abc.ABC):
             "adapter": config.get("adapter"),
             "class": f"{cls.__module__}:{cls.__qualname__}",
             "checkpoint": config.get("checkpoint"),
+            "protocol": protocol.for_policy(config).as_dict(),  # the whole protocol it runs under
             "config": _jsonable(config),
         }
 

@@ -2,9 +2,10 @@
 
 ``LearnedPolicy`` reads the adapter's settings dataclass from the config, resolves the checkpoint setting to
 a local directory or a model-hub id (with a one-line ``PolicyUnavailable`` naming the fix when it can be
-neither), and forks: a fork shares every loaded attribute (model, processor, statistics) and gets fresh
-per-episode state from ``_new_episode_state``, which is all a subclass defines for it. The remote server
-gives each connection a fork, so one model serves them all.
+neither, within seconds when a hub id is neither cached nor reachable), and forks: a fork shares every
+loaded attribute (model, processor, statistics) and gets fresh per-episode state from
+``_new_episode_state``, which is all a subclass defines for it. The remote server gives each connection a
+fork, so one model serves them all.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import numpy as np
 
 from . import conversions
 from .base import Policy, PolicyUnavailable
-from .checkpoints import CHECKPOINT_DIR_ENV, local_checkpoint, looks_like_path
+from .checkpoints import CHECKPOINT_DIR_ENV, hub_snapshot, local_checkpoint, looks_like_path
 from .settings import settings_from_config
 
 
@@ -41,7 +42,9 @@ class LearnedPolicy(Policy):
         self.settings = settings_from_config(self.settings_class, self.config)
 
     def checkpoint_source(self) -> str:
-        """The local directory ``settings.checkpoint`` names, else its hub id (with ``hub_prefix``)."""
+        """The local directory ``settings.checkpoint`` names, else the hub id's cached snapshot folder (loaded
+        from disk, no network call), else the hub id (with ``hub_prefix``) for the framework to download; an id
+        neither cached nor reachable fails in seconds with one line (``checkpoints.hub_snapshot``)."""
         checkpoint = self.settings.checkpoint
         path = local_checkpoint(checkpoint)
         if path is not None:
@@ -49,9 +52,11 @@ class LearnedPolicy(Policy):
         if self.hub_prefix is None:
             raise PolicyUnavailable(f"{self.label} checkpoint directory {checkpoint!r} not found: "
                                     f"{self.checkpoint_hint}, and pass --checkpoint PATH or set {CHECKPOINT_DIR_ENV}")
-        if looks_like_path(checkpoint):
+        repo_id = checkpoint.removeprefix(self.hub_prefix)
+        if looks_like_path(repo_id):
             raise PolicyUnavailable(f"{self.label} checkpoint directory {checkpoint!r} does not exist: {self.checkpoint_hint}")
-        return checkpoint if checkpoint.startswith(self.hub_prefix) else self.hub_prefix + checkpoint
+        snapshot = hub_snapshot(repo_id, label=self.label)
+        return snapshot if snapshot is not None else self.hub_prefix + repo_id
 
     def scaled_action(self, world_vector, rotation, gripper: float) -> np.ndarray:
         """The env's 7-D action: translation and axis-angle rotation times ``settings.action_scale``."""

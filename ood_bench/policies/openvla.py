@@ -70,7 +70,7 @@ class OpenVLAPolicy(LearnedPolicy):
         self.device = _resolve_device(self._torch, self.settings.device)
         self.dtype = _resolve_dtype(self._torch, self.settings.dtype, self.device)
         self.attn_implementation = _resolve_attn(self.settings.attn_implementation, self.device)
-        self.source = self.checkpoint_source()  # a local directory or a Hugging Face id (HF cache or download)
+        self.source = self.checkpoint_source()  # a local directory, a cached hub snapshot, or a hub id to download
         self.processor, self.model = self._load(transformers)
         self._check_unnorm_key()
         self._new_episode_state()

@@ -4,7 +4,9 @@ A config's ``adapter`` field names the class that runs it: one of ``ADAPTERS`` o
 ``module:Class`` import string. The class is imported only when a policy is built, and built
 as ``cls(config)``. The name ``remote://host:port`` gives a ``RemotePolicy`` client instead.
 
-The config folder is the package's ``policies/`` data folder, or ``$OOD_BENCH_POLICY_DIR``.
+The config folder is the package's ``policies/`` data folder, or ``$OOD_BENCH_POLICY_DIR``. A loaded config's
+``protocol`` is the whole protocol the policy runs under: the benchmark's (``scenes/suites.yaml``) with the
+values its YAML states where its policy was published with another (Octo's 501 Hz physics).
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from typing import Any
 
 import yaml
 
-from .. import paths
+from .. import paths, protocol
 from .base import Policy, PolicyError, UnknownPolicy
 
 POLICY_DIR_ENV = "OOD_BENCH_POLICY_DIR"
@@ -65,7 +67,17 @@ def load_policy_config(name: str) -> dict[str, Any]:
         raise PolicyError(f"{path}: missing {', '.join(missing)}")
     if config["name"] != name:
         raise PolicyError(f"{path}: name is {config['name']!r}, expected {name!r} (the file name)")
+    config["protocol"] = _resolved_protocol(config.get("protocol"), source=f"{path} protocol")
     return config
+
+
+def _resolved_protocol(stated: Any, changes: Any = None, *, source: str) -> dict[str, int]:
+    """The whole protocol a policy runs under: the benchmark's (``scenes/suites.yaml``) with the values its
+    config states (``stated``), then ``changes``; checked here, so that a bad value fails before any model loads."""
+    try:
+        return protocol.default().updated(stated, source).updated(changes, source).as_dict()
+    except protocol.ProtocolError as exc:
+        raise PolicyError(str(exc)) from None
 
 
 def display_name(name: str) -> str:
@@ -104,6 +116,9 @@ def apply_overrides(config: dict[str, Any], checkpoint: str | None = None, **ove
             f"known: {', '.join(sorted(config))}"
         )
     merged = {**config, **overrides}
+    if "protocol" in overrides:  # a partial protocol replaces only the values it states
+        merged["protocol"] = _resolved_protocol(config["protocol"], overrides["protocol"],
+                                                source=f"policy {config.get('name')!r} protocol override")
     if checkpoint is not None:
         merged["checkpoint"] = checkpoint
     return merged

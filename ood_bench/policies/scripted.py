@@ -84,7 +84,7 @@ class ScriptedPolicy(Policy):
         except KeyError as err:
             raise PolicyError(f"the scripted policy's config lacks {err.args[0]!r}; build it with "
                               f"make_policy('scripted'), which reads policies/scripted.yaml") from None
-        self.episode_steps = protocol.horizon()
+        self.episode_steps = protocol.for_policy(self.config).max_episode_steps  # the budget it plans with
         self.reset("")
 
     def _read_tunables(self, c: dict) -> None:

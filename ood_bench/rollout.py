@@ -1,0 +1,143 @@
+"""One episode: the env at a protocol's frequencies, and a policy rolled out in it for one record's outcome.
+
+``rollout`` resets the env to the episode's spec, asks the policy for one action a control step and returns
+SIMPLER's value of ``success`` at the last step, whether the target was ever grasped (and ever grasped for 5
+consecutive steps), whether it was lifted at the last step and the count of significantly-lifted steps. A
+policy that raises, returns NaN or a wrong-shaped action fails the episode with the reason in ``error``
+(``policy: ...``); a simulator failure is recorded as ``simulator: ...`` with its traceback.
+"""
+
+from __future__ import annotations
+
+import time
+import traceback
+from pathlib import Path
+
+import numpy as np
+
+from .protocol import Protocol, horizon
+from .suites import Episode
+
+
+def make_env(protocol: Protocol):
+    """The pick env at the protocol's physics and control frequency."""
+    from .env import PickEnv
+
+    return PickEnv(sim_config=dict(sim_freq=protocol.sim_freq, control_freq=protocol.control_freq))
+
+
+def _one_line(error: BaseException) -> str:
+    return f"{type(error).__name__}: " + " ".join(str(error).split())
+
+
+def check_action(action) -> np.ndarray:
+    """The policy's action as float64 (7,), or ValueError saying what is wrong with it."""
+    try:
+        a = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"policy returned a non-numeric action of type {type(action).__name__}") from None
+    if a.shape != (7,):
+        raise ValueError(f"policy returned an action of shape {a.shape}, expected (7,)")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"policy returned a non-finite action {np.round(a, 4).tolist()}")
+    return a
+
+
+class EpisodeVideo:
+    """mp4 of the overhead camera as the policy saw it, with the prompt and the step's grasp / lift state."""
+
+    def __init__(self, path: Path, fps: int):
+        import cv2
+
+        self.cv2 = cv2
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.path = path
+        self.writer = None
+        self.fps = fps
+
+    def add(self, rgb: np.ndarray, prompt: str, step: int, info: dict | None):
+        cv2 = self.cv2
+        frame = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2BGR)
+        if self.writer is None:
+            h, w = frame.shape[:2]
+            self.writer = cv2.VideoWriter(str(self.path), cv2.VideoWriter_fourcc(*"mp4v"), self.fps, (w, h))
+        state = "" if info is None else (f"grasped {'yes' if info['is_grasped'] else 'no'}  "
+                                         f"lifted {'yes' if info['lifted_object'] else 'no'}  "
+                                         f"success {'yes' if info['success'] else 'no'}")
+        for text, y in ((prompt, 28), (f"step {step}  {state}", frame.shape[0] - 14)):
+            cv2.putText(frame, text, (10, y), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (0, 0, 0), 4, cv2.LINE_AA)
+            cv2.putText(frame, text, (10, y), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (255, 255, 255), 1, cv2.LINE_AA)
+        self.writer.write(frame)
+
+    def close(self):
+        if self.writer is not None:
+            self.writer.release()
+
+
+def _info_scalars(info: dict) -> dict:
+    def scalar(v):
+        return v.item() if hasattr(v, "item") else v
+
+    out = {k: scalar(v) for k, v in info.items() if k not in ("episode_stats", "reconfigure")}
+    out["episode_stats"] = {k: scalar(v) for k, v in info.get("episode_stats", {}).items()}
+    return out
+
+
+def rollout(env, policy, episode: Episode, max_steps: int | None = None, video_dir: Path | None = None) -> dict:
+    """Run one episode of at most ``max_steps`` control steps (by default the benchmark protocol's); returns its
+    outcome fields (success, grasped, ..., steps, seconds, error)."""
+    max_steps = horizon() if max_steps is None else max_steps
+    start = time.perf_counter()
+    outcome = dict(success=False, grasped=False, consecutive_grasp=False, lifted=False, n_lift_significant=0,
+                   steps=0, error="")
+    video = EpisodeVideo(video_dir / (episode.id.replace("/", "__") + ".mp4"), fps=round(env.control_freq)) \
+        if video_dir else None
+    try:
+        obs, info = env.reset(options={"episode": episode.spec})
+        info = _info_scalars(info)
+        rgb = env.overhead_rgb(obs)
+        if video:
+            video.add(rgb, episode.prompt, 0, None)
+        try:
+            policy.reset(episode.prompt)
+        except Exception as err:  # noqa: BLE001 - a failing policy fails its episode, not the run
+            raise PolicyFailure(_one_line(err)) from err
+        for step in range(max_steps):
+            observation = dict(rgb=rgb, instruction=episode.prompt, step=step, episode_index=episode.grid_index,
+                               state=env.privileged_state())
+            try:
+                action = check_action(policy.act(observation))
+                terminate = bool(policy.should_terminate())
+            except Exception as err:  # noqa: BLE001
+                raise PolicyFailure(_one_line(err)) from err
+            obs, _, _, _, info = env.step(action)
+            info = _info_scalars(info)
+            outcome["steps"] = step + 1
+            rgb = env.overhead_rgb(obs)
+            if video:
+                video.add(rgb, episode.prompt, step + 1, info)
+            if terminate:
+                break
+    except PolicyFailure as err:
+        outcome["error"] = f"policy: {err}"
+    except Exception as err:  # noqa: BLE001 - the simulator failed on this episode: record it, go on
+        outcome["error"] = f"simulator: {_one_line(err)}"
+        outcome["traceback"] = traceback.format_exc(limit=5)
+    finally:
+        if video:
+            video.close()
+    stats = info.get("episode_stats", {}) if outcome["steps"] else {}
+    if outcome["steps"]:
+        outcome.update(
+            success=bool(info["success"]) and not outcome["error"],
+            grasped=bool(stats.get("grasped", False)),
+            consecutive_grasp=bool(stats.get("consec_grasp", False)),
+            lifted=bool(info["lifted_object"]),
+            n_lift_significant=int(stats.get("n_lift_significant", 0)),
+        )
+    outcome["seconds"] = round(time.perf_counter() - start, 3)
+    return outcome
+
+
+class PolicyFailure(RuntimeError):
+    pass
