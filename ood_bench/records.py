@@ -28,6 +28,8 @@ RECORDS_FILE = "records.jsonl"
 REQUIRED_COLUMNS = ("run_id", "policy", "setting", "episode_id", "target", "success", "grasped", "consecutive_grasp")
 BOOL_COLUMNS = ("success", "grasped", "consecutive_grasp")
 STR_COLUMNS = ("run_id", "policy", "setting", "episode_id", "target", "error")
+# the policy's display name and, for a served policy, its remote://HOST:PORT; "" where a record has none
+OPTIONAL_STR_COLUMNS = ("policy_display_name", "policy_address")
 DEDUP_KEY = ["policy", "episode_id"]
 
 
@@ -190,20 +192,30 @@ def load_records(root: Path) -> pd.DataFrame:
 
 
 def clean_records(records: pd.DataFrame) -> pd.DataFrame:
-    """Checks the columns, normalises their types (``error`` defaults to ``""``) and de-duplicates on
+    """Checks the columns, normalises their types (``error`` and the optional text columns default to ``""``)
+    and de-duplicates on
     (policy, episode_id) keeping the last row. Idempotent."""
     missing = [c for c in REQUIRED_COLUMNS if c not in records]
     if missing:
         raise RecordsError(f"records lack column(s) {', '.join(missing)}")
     df = records.copy()
-    if "error" not in df:
-        df["error"] = ""
-    for col in STR_COLUMNS:
+    for col in ("error", *OPTIONAL_STR_COLUMNS):
+        if col not in df:
+            df[col] = ""
+    for col in (*STR_COLUMNS, *OPTIONAL_STR_COLUMNS):
         df[col] = df[col].where(df[col].notna(), "").astype(str)
     df["error"] = df["error"].str.strip()
     for col in BOOL_COLUMNS:
         df[col] = _as_bool(df[col], col)
     return df.drop_duplicates(DEDUP_KEY, keep="last").reset_index(drop=True)
+
+
+def recorded_display_names(records: pd.DataFrame | None) -> dict[str, str]:
+    """Each policy's display name as its latest record states it (the served policy's, for ``remote://``)."""
+    if records is None or "policy_display_name" not in records:
+        return {}
+    named = records[records["policy_display_name"].notna() & (records["policy_display_name"] != "")]
+    return dict(zip(named["policy"], named["policy_display_name"].astype(str)))  # later rows win
 
 
 def _read_parquet(path: Path) -> pd.DataFrame:

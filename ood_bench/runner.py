@@ -22,6 +22,7 @@ from dataclasses import dataclass, field, replace
 from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
+from typing import Any
 
 from . import paths
 from .protocol import Protocol
@@ -46,9 +47,9 @@ class RunConfig:
     max_steps: int | None = None  # replaces the protocol's max_episode_steps
     progress: bool = True
 
-    @property
-    def folder(self) -> Path:
-        return self.results_root / (self.run_name or default_run_name(self.policy, self.suite, self.selection))
+    def folder(self, policy_name: str) -> Path:
+        """The run's folder: ``run_name``, else named after the policy (the served one for ``remote://``)."""
+        return self.results_root / (self.run_name or default_run_name(policy_name, self.suite, self.selection))
 
 
 def default_run_name(policy: str, suite: str, selection: dict) -> str:
@@ -128,6 +129,43 @@ def _cuda() -> bool:
         return False
 
 
+@dataclass(frozen=True)
+class RunPolicy:
+    """What a run records of its policy, the same whether it is built here or served (``remote://``).
+
+    ``name``, ``display_name`` and ``config`` are the policy's own (for ``remote://``, the served policy's:
+    its records and table rows are that policy's, matched to the paper's row by name, and two policies
+    served from one address stay apart); ``address`` is where it was served from (None when built here) and
+    ``description`` what the server said of it (class, checkpoint source, resize backend, ...).
+    """
+
+    name: str
+    display_name: str
+    config: dict
+    protocol: Protocol
+    address: str | None = None
+    description: dict | None = None
+
+
+def resolve_policy(config: RunConfig) -> RunPolicy:
+    """The run's policy: its config here (overrides applied), or what the server at ``remote://`` serves."""
+    from .policies import PolicyError, load_policy_config, make_policy
+    from .policies.registry import REMOTE_PREFIX, apply_overrides
+
+    if not config.policy.startswith(REMOTE_PREFIX):
+        policy_config = apply_overrides(load_policy_config(config.policy), config.checkpoint, **config.policy_overrides)
+        return RunPolicy(config.policy, str(policy_config["display_name"]), policy_config,
+                         policy_protocol(policy_config, config.max_steps))
+    with make_policy(config.policy, checkpoint=config.checkpoint, **config.policy_overrides) as probe:
+        description = probe.describe()
+    name, served_config = description.get("name"), description.get("config")
+    if not isinstance(name, str) or not name or name.startswith(REMOTE_PREFIX) or not isinstance(served_config, dict):
+        raise PolicyError(f"the server at {config.policy} does not say which policy it serves; "
+                          f"a server must run the same ood-bench version as the client")
+    return RunPolicy(name, str(description.get("display_name") or name), served_config,
+                     policy_protocol(description, config.max_steps), address=config.policy, description=description)
+
+
 def policy_protocol(description: dict, max_steps: int | None = None) -> Protocol:
     """The protocol a policy's description or config states, with ``max_steps`` replacing its episode length."""
     from .policies.base import PolicyError
@@ -141,25 +179,18 @@ def policy_protocol(description: dict, max_steps: int | None = None) -> Protocol
 
 
 def run(config: RunConfig, log=print) -> RunSummary:
-    from .policies import load_policy_config, make_policy
-    from .policies.registry import apply_overrides
-
     if not config.episodes:
         raise RunError("the selection has no episodes")
-    folder = config.folder
-    store = RunStore(folder)
-    probe_policy = make_policy(config.policy, checkpoint=config.checkpoint, **config.policy_overrides) \
-        if config.policy.startswith("remote://") else None
-    if probe_policy:
-        policy_config = probe_policy.describe()
-        probe_policy.close()
-    else:  # the config the policy will be built from, overrides applied
-        policy_config = apply_overrides(load_policy_config(config.policy), config.checkpoint, **config.policy_overrides)
-    protocol = policy_protocol(policy_config, config.max_steps)
+    policy_of_run = resolve_policy(config)
+    protocol = policy_of_run.protocol
     max_steps = protocol.max_episode_steps
+    folder = config.folder(policy_of_run.name)
+    store = RunStore(folder)
     run_id = folder.name
-    meta = dict(run_id=run_id, policy=config.policy, suite=config.suite, selection=config.selection,
-                episodes=[e.id for e in config.episodes], policy_config=policy_config, protocol=protocol.as_dict(),
+    about_policy = dict(policy=policy_of_run.name, policy_display_name=policy_of_run.display_name,
+                        policy_address=policy_of_run.address, policy_config=policy_of_run.config)
+    meta = dict(run_id=run_id, **about_policy, policy_description=policy_of_run.description, suite=config.suite,
+                selection=config.selection, episodes=[e.id for e in config.episodes], protocol=protocol.as_dict(),
                 max_steps=max_steps, versions=software_versions(),
                 created=datetime.now(timezone.utc).isoformat(timespec="seconds"))
     existing = store.open(meta, identity_keys=("policy", "suite", "selection", "protocol"), overwrite=config.overwrite)
@@ -172,8 +203,8 @@ def run(config: RunConfig, log=print) -> RunSummary:
     errors = 0
     started = time.perf_counter()
 
-    def record_of(episode: Episode, outcome: dict) -> dict:
-        return dict(run_id=run_id, policy=config.policy, policy_config=policy_config, **episode.labels(),
+    def record_of(episode: Episode, outcome: dict) -> dict[str, Any]:
+        return dict(run_id=run_id, **about_policy, **episode.labels(),
                     **outcome, versions=versions, render_backend=backend,
                     sim_freq=protocol.sim_freq, control_freq=protocol.control_freq, max_steps=max_steps,
                     finished_at=datetime.now(timezone.utc).isoformat(timespec="seconds"))

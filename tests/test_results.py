@@ -176,6 +176,16 @@ def test_policy_order_and_display_names():
         "ReVLA (DS gradual)", "Scripted oracle", "zz-custom"]
 
 
+def test_display_names_come_from_the_yaml_then_from_the_records():
+    rows = [{**rec("openvla", "single/pear/000", True), "policy_display_name": "Renamed on the server"},
+            {**rec("served-elsewhere", "single/pear/000", True), "policy_display_name": "Old name"},
+            {**rec("served-elsewhere", "single/pear/001", True), "policy_display_name": "Served Elsewhere"},
+            rec("zz-custom", "single/pear/000", True)]  # a record of an older version: no display name
+    text = R.render_tables(pd.DataFrame(rows), tables=("II",))
+    labels = [line.split(" | ")[0].lstrip("| ") for line in text.splitlines() if line.startswith("| ")][1:]
+    assert labels == ["OpenVLA", "Served Elsewhere", "zz-custom"]  # the YAML's; else the latest record's
+
+
 def test_missing_tables_and_cells_are_dashes(records):
     ood_only = records[records["policy"] == "openvla"]
     text = R.render_tables(ood_only)

@@ -93,10 +93,11 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def start_server(port):
-    server = subprocess.Popen([sys.executable, "-m", "ood_bench.cli", "serve", "--policy", "scripted", "--port", str(port)],
-                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    assert "serving scripted" in server.stdout.readline()
+def start_server(port, policy="scripted", policy_dir=None):
+    env = {**os.environ, **({"OOD_BENCH_POLICY_DIR": str(policy_dir)} if policy_dir else {})}
+    server = subprocess.Popen([sys.executable, "-m", "ood_bench.cli", "serve", "--policy", policy, "--port", str(port)],
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+    assert f"serving {policy}" in server.stdout.readline()
     return server
 
 
@@ -107,9 +108,42 @@ def test_remote_policy_gives_the_same_records(tmp_path, clean_run):
         proc = ood_bench(*run_cmd(tmp_path, "--run-name", "remote", "--policy", f"remote://127.0.0.1:{port}"))
         assert proc.returncode == 0, proc.stderr
         assert outcomes(tmp_path / "remote") == outcomes(clean_run)
+        for r in records_of(tmp_path / "remote"):  # the served policy's records, the address a field of its own
+            assert (r["policy"], r["policy_display_name"], r["policy_address"]) == (
+                "scripted", "Scripted oracle", f"remote://127.0.0.1:{port}")
     finally:
         server.kill()
         server.wait()
+
+
+def test_two_policies_served_from_one_address_are_two_rows_matched_to_the_paper(tmp_path):
+    from ood_bench.policies.registry import policy_dir
+
+    # a stand-in served under a paper policy's name: the scripted oracle's config named openvla
+    stand_in = tmp_path / "server-policies"
+    stand_in.mkdir()
+    config = (policy_dir() / "scripted.yaml").read_text().replace("name: scripted\n", "name: openvla\n", 1)
+    (stand_in / "openvla.yaml").write_text(config)
+    port, results = free_port(), tmp_path / "results"
+    command = ["run", "--suite", "all", "--policy", f"remote://127.0.0.1:{port}", "--episodes", "single/pear/004",
+               "--max-steps", "3", "--results-dir", results, "--quiet"]
+    for policy, policy_dir_of_server in (("scripted", None), ("openvla", stand_in)):
+        server = start_server(port, policy, policy_dir_of_server)
+        try:
+            first = ood_bench(*command)
+            assert first.returncode == 0, first.stderr
+            assert "1 run now, 0 recorded before" in first.stdout and f"{policy}__all__" in first.stdout
+            again = ood_bench(*command)  # the same command resumes the served policy's run
+            assert "0 run now, 1 recorded before" in again.stdout, again.stdout + again.stderr
+        finally:
+            server.kill()
+            server.wait()
+    assert sorted(p.name.split("__")[0] for p in results.iterdir()) == ["openvla", "scripted"]
+    table = ood_bench("table", "--results-dir", results, "--tables", "II", "--compare-paper")
+    assert table.returncode == 0, table.stderr
+    rows = {line.split(" | ")[0].lstrip("| "): line for line in table.stdout.splitlines() if line.startswith("| ")}
+    assert "(paper 0.194)" in rows["OpenVLA"] and "(paper" not in rows["Scripted oracle"]
+    assert "remote://" not in table.stdout
 
 
 def test_dropped_server_fails_the_remaining_episodes_not_the_run(tmp_path):

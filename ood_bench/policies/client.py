@@ -162,10 +162,9 @@ class RemotePolicy(Policy):
         self._disconnect()
 
     def describe(self) -> dict[str, Any]:
-        record = super().describe()
-        record.update({"uri": self.uri, "timeout_s": self.timeout_s, "server": self.server_description,
-                       "protocol": self.server_description.get("protocol")})  # the served policy's protocol
-        return record
+        """The served policy's own description (its name, display name, config, protocol, ...), as the server
+        sent it, with where it is served from (``address``) and this client's ``timeout_s``."""
+        return {**self.server_description, "address": self.uri, "timeout_s": self.timeout_s}
 
 
 def _remote_error(error: Mapping[str, Any], address: str, op: str) -> PolicyError:

@@ -80,12 +80,13 @@ def _resolved_protocol(stated: Any, changes: Any = None, *, source: str) -> dict
         raise PolicyError(str(exc)) from None
 
 
-def display_name(name: str) -> str:
-    """The name tables show for policy ``name``: its config's ``display_name``, else the name itself."""
+def display_name(name: str, default: str | None = None) -> str:
+    """The name tables show for policy ``name``: its config's ``display_name``, else ``default`` (the name its
+    records carry), else the name itself."""
     try:
         return str(load_policy_config(name)["display_name"])
-    except PolicyError:  # a remote:// policy or one without a config here
-        return name
+    except PolicyError:  # a policy without a config here (served from another checkout)
+        return default or name
 
 
 def adapter_class(adapter: str) -> type[Policy]:

@@ -150,7 +150,8 @@ class ScriptedPolicy(Policy):
         self._last_arm = np.zeros(6)
 
     def describe(self) -> dict:
-        return {**_jsonable(self.params), **super().describe(), "name": self.name, "adapter": "scripted"}
+        return {**_jsonable(self.params), **super().describe(), "name": self.config.get("name", self.name),
+                "adapter": "scripted"}
 
     # ------------------------------------------------------------------ planning
     def _closing_angle(self, rotation: np.ndarray) -> float:

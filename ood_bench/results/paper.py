@@ -2,13 +2,14 @@
 
 The CSVs keep the numbers as printed (strings, never re-rounded). Each row names the ood-bench policy it is
 compared with (``policy``, a registry name); display names come from the policy's YAML
-(``policies/<name>.yaml``, ``display_name``) and nowhere else. Table rows follow the order of the paper's
-rows, then the other policies by name.
+(``policies/<name>.yaml``, ``display_name``), and only for a policy with no YAML here (one served from another
+checkout through ``remote://``) from its records. Table rows follow the order of the paper's rows, then the
+other policies by name.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 
 import pandas as pd
@@ -16,6 +17,7 @@ import pandas as pd
 from .. import paths
 from ..errors import DataError
 from ..policies.registry import display_name
+from ..records import recorded_display_names
 from .model import PARTIAL_COLUMNS, Cell, Column, Row, Table, indomain_columns, ood_columns
 
 PAPER_FILES = {
@@ -62,13 +64,14 @@ class Reference:
     """The paper's tables and the policies' display names, as the table builders use them."""
 
     paper: dict[str, pd.DataFrame]
+    recorded_names: dict[str, str] = field(default_factory=dict)  # policy -> display name in its records
 
     @classmethod
-    def load(cls) -> Reference:
-        return cls({t: load_paper(t) for t in ("I", "II", "III")})
+    def load(cls, records: pd.DataFrame | None = None) -> Reference:
+        return cls({t: load_paper(t) for t in ("I", "II", "III")}, recorded_display_names(records))
 
     def name(self, policy: str) -> str:
-        return display_name(policy)
+        return display_name(policy, default=self.recorded_names.get(policy))
 
     def order(self, policies) -> list[str]:
         """The paper's row order (Table II, then I, then III), then every other policy by name."""

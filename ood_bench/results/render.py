@@ -30,7 +30,7 @@ def render_tables(
     ``fmt``: markdown (``"text"`` is an alias), latex, or csv (one long CSV, a row per cell)."""
     fmt = check_format(fmt)
     tables = check_tables(tables)
-    ref = Reference.load()
+    ref = Reference.load(records)
     df = with_errors(records)
     if df.empty and pair is None:
         return render([], fmt, compare_paper, empty="No records.")

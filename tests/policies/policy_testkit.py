@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import threading
 import time
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -54,3 +56,19 @@ def observation(red: int, step: int, instruction: str = "pick coke can") -> dict
         "step": step,
         "state": {"tcp_pose": np.arange(7, dtype=np.float32), "grasped": np.bool_(False), "height": 0.87},
     }
+
+
+@contextmanager
+def running_server(policy, port=0):
+    """``policy`` served by a ``PolicyServer`` on 127.0.0.1 in a thread, shut down after the block."""
+    from ood_bench.policies.server import PolicyServer
+
+    server = PolicyServer(policy, "127.0.0.1", port)
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    try:
+        yield server
+    finally:
+        server.shutdown()
+        thread.join(timeout=10)
+        assert not thread.is_alive()

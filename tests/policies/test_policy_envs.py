@@ -181,11 +181,17 @@ def test_served_episode_matches_the_model_called_directly(name, tmp_path):
         (record,) = [json.loads(line) for line in (run / "records.jsonl").read_text().splitlines()]
         assert record["error"] == "" and record["steps"] == 80
         assert (record["sim_freq"], record["control_freq"], record["max_steps"]) == (513, 3, 80)
-        assert record["policy_config"]["server"]["name"] == served_name
-        assert record["policy_config"]["server"]["config"]["checkpoint"] == settings["checkpoint"]
+        # recorded as the served policy, with the address as a field of its own
+        assert (record["policy"], record["policy_display_name"], record["policy_address"]) == (
+            served_name, config["display_name"], server.uri)
+        assert record["policy_config"]["checkpoint"] == settings["checkpoint"]
         meta = json.loads((run / "run.json").read_text())
+        assert run.name.startswith(f"{served_name}__") and meta["policy"] == served_name
         assert meta["protocol"] == record["policy_config"]["protocol"] == {"sim_freq": 513, "control_freq": 3,
                                                                            "max_episode_steps": 80}
+        table = _check(subprocess.run([sys.executable, "-m", "ood_bench.cli", "table", "--results-dir", str(results),
+                                       "--tables", "II"], capture_output=True, text=True, timeout=300))
+        assert f"| {config['display_name']} |" in table.stdout and "remote://" not in table.stdout
 
         # 2. the same episode again, recorded step by step through the served policy
         remote = make_policy(server.uri)

@@ -6,7 +6,6 @@ import subprocess
 import sys
 import threading
 import time
-from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -16,24 +15,10 @@ from ood_bench.policies import PolicyConnectionError, PolicyError, PolicyTimeout
 from ood_bench.policies import wire
 from ood_bench.policies.registry import POLICY_DIR_ENV
 from ood_bench.policies.client import RemotePolicy, parse_remote_uri
-from ood_bench.policies.server import PolicyServer
-from policy_testkit import CountingPolicy, observation
+from policy_testkit import CountingPolicy, observation, running_server
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parents[1]
-
-
-@contextmanager
-def running_server(policy):
-    server = PolicyServer(policy, "127.0.0.1", 0)
-    thread = threading.Thread(target=server.serve_forever, daemon=True)
-    thread.start()
-    try:
-        yield server
-    finally:
-        server.shutdown()
-        thread.join(timeout=10)
-        assert not thread.is_alive()
 
 
 def _episode(policy, reds, instruction="pick coke can"):
@@ -102,7 +87,7 @@ def test_remote_actions_equal_local_ones():
         remote = make_policy(f"remote://127.0.0.1:{server.port}", timeout_s=10)
         assert isinstance(remote, RemotePolicy)
         np.testing.assert_array_equal(_episode(remote, reds), local)
-        assert remote.describe()["server"]["config"]["gripper"] == -1.0
+        assert remote.describe()["config"]["gripper"] == -1.0
         remote.close()
 
 
@@ -143,9 +128,13 @@ def test_server_serves_a_policy_built_from_its_config(tmp_path, monkeypatch):
     with running_server(make_policy("counting", gripper=0.75)) as server:
         remote = RemotePolicy(server.uri)
         assert _episode(remote, [0])[0, 6] == 0.75
-        assert remote.server_description["name"] == "counting"
-        # the served policy's protocol reaches the client, which the runner applies to the env
-        assert remote.describe()["protocol"] == {"sim_freq": 501, "control_freq": 3, "max_episode_steps": 80}
+        # the client describes the served policy (the runner records and tables it under that name) and where
+        # it is served from; the served policy's protocol reaches the client, which the runner applies to the env
+        described = remote.describe()
+        assert (described["name"], described["display_name"], described["address"]) == ("counting", "Counting",
+                                                                                      server.uri)
+        assert described["config"]["gripper"] == 0.75 and described["class"].endswith(":CountingPolicy")
+        assert described["protocol"] == {"sim_freq": 501, "control_freq": 3, "max_episode_steps": 80}
         remote.close()
 
 
