@@ -59,10 +59,24 @@ def cmd_run(args) -> int:
         raise UsageError(f"unknown policy {args.policy!r}; known: {', '.join(list_policies())}, or remote://HOST:PORT")
     items, selection = _select(args)
     overrides = _overrides(args.set)
+    ray_options = None
+    if args.executor == "ray":
+        from .ray_executor import RayOptions
+
+        ray_options = RayOptions(address=args.ray_address, cpus_per_env=args.cpus_per_env,
+                                 serve_policy=args.serve_policy, policy_gpus=args.policy_gpus,
+                                 policy_cpus=args.policy_cpus, max_batch=args.max_batch, max_wait_ms=args.max_wait_ms)
+    else:
+        ray_only = [flag for flag, value in (("--ray-address", args.ray_address), ("--serve-policy", args.serve_policy),
+                                             ("--cpus-per-env", args.cpus_per_env != 1.0))
+                    if value]
+        if ray_only:
+            raise UsageError(f"{', '.join(ray_only)} need --executor ray")
     config = runner.RunConfig(
         policy=args.policy, suite=args.suite, episodes=items, results_root=Path(args.results_dir), run_name=args.run_name,
-        selection=selection, workers=args.workers, video=args.video, overwrite=args.overwrite,
-        checkpoint=args.checkpoint, policy_overrides=overrides, max_steps=args.max_steps, progress=not args.quiet,
+        selection=selection, workers=args.workers, executor=args.executor, ray_options=ray_options, video=args.video,
+        render=args.render, overwrite=args.overwrite, checkpoint=args.checkpoint, policy_overrides=overrides,
+        max_steps=args.max_steps, progress=not args.quiet,
     )
     summary = runner.run(config)
     print(f"{summary.folder}: {summary.successes}/{summary.total} successes "
@@ -159,12 +173,20 @@ def cmd_assets(args) -> int:
 
 
 def cmd_serve(args) -> int:
-    from .policies import make_policy
-    from .policies.server import serve
+    import os
 
-    with make_policy(args.policy, checkpoint=args.checkpoint, **_overrides(args.set)) as policy:
-        serve(policy, host=args.host, port=args.port,
-              on_ready=lambda server: print(f"serving {args.policy} on {server.uri}", flush=True))
+    from .policies import make_policy
+    from .policies.client import TOKEN_ENV
+    from .policies.server import PolicyServer, serve
+
+    token = args.token or os.environ.get(TOKEN_ENV) or None
+    overrides = _overrides(args.set)
+    PolicyServer.check_access(args.host, token, args.insecure)  # before the model loads
+    with make_policy(args.policy, checkpoint=args.checkpoint, **overrides) as policy:
+        serve(policy, host=args.host, port=args.port, token=token, insecure=args.insecure,
+              max_batch=args.max_batch, max_wait_ms=args.max_wait_ms,
+              on_ready=lambda server: print(f"serving {args.policy} on {server.uri}"
+                                            f"{' (token required)' if token else ''}", flush=True))
     return 0
 
 
@@ -194,6 +216,16 @@ non_negative_int = _integer(0, what="an integer >= 0")
 port_number = _integer(0, 65535, what="a port number from 0 to 65535 (0 picks a free port)")
 
 
+def non_negative_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}") from None
+    if not value >= 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text}")
+    return value
+
+
 def positive_float(text: str) -> float:
     try:
         value = float(text)
@@ -214,6 +246,16 @@ def _selection_arguments(p, default_suite: str):
     p.add_argument("--limit", type=positive_int, help="only the first N selected episodes")
 
 
+def _batching_arguments(p, default_batch: int | None):
+    from .policies.batching import DEFAULT_MAX_WAIT_MS
+
+    where = "1: one request at a time" if default_batch == 1 else "default: the number of env actors"
+    p.add_argument("--max-batch", type=positive_int, default=default_batch,
+                   help=f"gather up to N concurrent act requests into one forward pass ({where})")
+    p.add_argument("--max-wait-ms", type=non_negative_float, default=DEFAULT_MAX_WAIT_MS,
+                   help=f"wait at most this long for more requests to batch (default {DEFAULT_MAX_WAIT_MS:g} ms)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = Parser(prog="ood-bench", description=__doc__.splitlines()[0])
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
@@ -222,8 +264,24 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="roll out a policy on a suite and record every episode")
     p.add_argument("--policy", default="scripted", help="policy name (see `ood-bench list policies`) or remote://HOST:PORT")
     _selection_arguments(p, "ood")
-    p.add_argument("--workers", type=positive_int, default=1, help="parallel processes, one env each")
+    p.add_argument("--workers", type=positive_int,
+                   help="parallel envs: processes here (default 1), or Ray actors (default: the cluster's CPUs)")
     p.add_argument("--video", action="store_true", help="write one mp4 per episode")
+    p.add_argument("--render", action="store_true",
+                   help="render the camera image at every step even if the policy reads none (the scripted oracle "
+                        "runs physics only without it or --video; the outcomes are the same)")
+    p.add_argument("--executor", choices=["process", "ray"], default="process",
+                   help="where the episodes run: processes on this machine, or Ray actors (one env each)")
+    p.add_argument("--ray-address", help="Ray cluster to join (ray start --head ...); default: a local Ray instance")
+    p.add_argument("--cpus-per-env", type=positive_float, default=1.0, help="Ray: CPUs each env actor reserves")
+    p.add_argument("--serve-policy", action="store_true",
+                   help="Ray: build the policy once, in an actor that serves every env actor and batches their "
+                        "requests, instead of once per env actor")
+    p.add_argument("--policy-gpus", type=non_negative_float, default=1.0,
+                   help="Ray, --serve-policy: GPUs the policy actor reserves (0 for a CPU policy)")
+    p.add_argument("--policy-cpus", type=non_negative_float, default=1.0,
+                   help="Ray, --serve-policy: CPUs the policy actor reserves")
+    _batching_arguments(p, default_batch=None)
     p.add_argument("--overwrite", action="store_true", help="discard this run's records and start over")
     p.add_argument("--run-name", help="results folder name (default <policy>__<suite>[__<selection hash>])")
     p.add_argument("--results-dir", default=str(paths.results_root()), help="where run folders go")
@@ -269,6 +327,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--port", type=port_number, default=8765)
     p.add_argument("--checkpoint")
     p.add_argument("--set", nargs="+", metavar="KEY=VALUE")
+    p.add_argument("--token", help="shared token clients must send (default $OOD_BENCH_TOKEN; needed off loopback)")
+    p.add_argument("--insecure", action="store_true", help="serve off loopback without a token")
+    _batching_arguments(p, default_batch=1)
     p.set_defaults(func=cmd_serve)
     return parser
 

@@ -5,6 +5,9 @@ SIMPLER's value of ``success`` at the last step, whether the target was ever gra
 consecutive steps), whether it was lifted at the last step and the count of significantly-lifted steps. A
 policy that raises, returns NaN or a wrong-shaped action fails the episode with the reason in ``error``
 (``policy: ...``); a simulator failure is recorded as ``simulator: ...`` with its traceback.
+
+Render only what is looked at: an env built with ``STATE_OBS_MODE`` simulates physics only, and the policy's
+observation then has no ``rgb``; the physics, and so every outcome, is the same as with the image rendered.
 """
 
 from __future__ import annotations
@@ -19,11 +22,27 @@ from .protocol import Protocol, horizon
 from .suites import Episode
 
 
-def make_env(protocol: Protocol):
-    """The pick env at the protocol's physics and control frequency."""
+IMAGE_OBS_MODE = "rgb+segmentation"  # the overhead camera rendered and green-screened at every step
+STATE_OBS_MODE = "state_dict"  # physics only: nothing rendered (``env.render_rgb_array()`` renders on demand)
+
+
+def obs_mode_for(needs_image: bool, video: bool = False) -> str:
+    """Render only what is looked at: the image observation for a policy that reads it or a video, else state."""
+    return IMAGE_OBS_MODE if needs_image or video else STATE_OBS_MODE
+
+
+def make_env(protocol: Protocol, obs_mode: str = IMAGE_OBS_MODE):
+    """The pick env at the protocol's physics and control frequency, observing ``obs_mode``."""
     from .env import PickEnv
 
-    return PickEnv(sim_config=dict(sim_freq=protocol.sim_freq, control_freq=protocol.control_freq))
+    return PickEnv(obs_mode=obs_mode, sim_config=dict(sim_freq=protocol.sim_freq, control_freq=protocol.control_freq))
+
+
+def policy_image(env, obs):
+    """The overhead image of an observation (uint8 512x640x3), or None for a state-only one."""
+    if isinstance(obs, dict) and obs.get("sensor_data"):
+        return env.overhead_rgb(obs)
+    return None
 
 
 def _one_line(error: BaseException) -> str:
@@ -95,7 +114,7 @@ def rollout(env, policy, episode: Episode, max_steps: int | None = None, video_d
     try:
         obs, info = env.reset(options={"episode": episode.spec})
         info = _info_scalars(info)
-        rgb = env.overhead_rgb(obs)
+        rgb = policy_image(env, obs)
         if video:
             video.add(rgb, episode.prompt, 0, None)
         try:
@@ -103,8 +122,10 @@ def rollout(env, policy, episode: Episode, max_steps: int | None = None, video_d
         except Exception as err:  # noqa: BLE001 - a failing policy fails its episode, not the run
             raise PolicyFailure(_one_line(err)) from err
         for step in range(max_steps):
-            observation = dict(rgb=rgb, instruction=episode.prompt, step=step, episode_index=episode.grid_index,
+            observation = dict(instruction=episode.prompt, step=step, episode_index=episode.grid_index,
                                state=env.privileged_state())
+            if rgb is not None:  # a state-only env renders nothing (the policy reads no image)
+                observation["rgb"] = rgb
             try:
                 action = check_action(policy.act(observation))
                 terminate = bool(policy.should_terminate())
@@ -113,7 +134,7 @@ def rollout(env, policy, episode: Episode, max_steps: int | None = None, video_d
             obs, _, _, _, info = env.step(action)
             info = _info_scalars(info)
             outcome["steps"] = step + 1
-            rgb = env.overhead_rgb(obs)
+            rgb = policy_image(env, obs)
             if video:
                 video.add(rgb, episode.prompt, step + 1, info)
             if terminate:

@@ -7,16 +7,21 @@ or until the policy predicts termination; its record holds SIMPLER's value of ``
 whether the target was ever grasped (and ever grasped for 5 consecutive steps), whether it was lifted at the
 last step, and the count of significantly-lifted steps. A policy that raises, returns NaN or a wrong-shaped
 action fails that episode with the reason recorded; the run goes on.
+
+The env renders only what is looked at: a policy that reads no image (the scripted oracle) gets a physics-only
+env unless a video is recorded or ``render`` is asked for; the record's ``obs_mode`` says which ran, and the
+outcomes are the same either way. The episodes run one after another here, in worker processes
+(``workers``), or in Ray actors across machines (``executor="ray"``, ``ray_executor.py``), with the same records.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-import os
 import platform
 import re
 import time
+from collections.abc import Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field, replace
 from datetime import datetime, timezone
@@ -27,8 +32,9 @@ from typing import Any
 from . import paths
 from .protocol import Protocol
 from .records import RunError, RunStore
-from .rollout import make_env, rollout
+from .rollout import IMAGE_OBS_MODE, obs_mode_for
 from .suites import Episode
+from .workers import EpisodeWorker, WorkerSpec, init_process_worker, run_in_process_worker
 
 
 @dataclass
@@ -39,8 +45,11 @@ class RunConfig:
     results_root: Path = field(default_factory=paths.results_root)
     run_name: str | None = None
     selection: dict = field(default_factory=dict)  # the filters that chose ``episodes`` (part of the run's identity)
-    workers: int = 1
+    workers: int | None = None  # parallel envs (processes, or Ray actors); None: 1, or the Ray cluster's CPUs
+    executor: str = "process"  # "process" (this machine) or "ray" (``ray_options``)
+    ray_options: Any = None  # ray_executor.RayOptions
     video: bool = False
+    render: bool = False  # render the image at every step even if the policy reads none
     overwrite: bool = False
     checkpoint: str | None = None
     policy_overrides: dict = field(default_factory=dict)
@@ -68,33 +77,6 @@ def software_versions() -> dict:
         except metadata.PackageNotFoundError:
             out[dist] = None
     return out
-
-
-# --------------------------------------------------------------------------------------------------
-# Worker state (one env and one policy per process)
-# --------------------------------------------------------------------------------------------------
-_WORKER: dict = {}
-
-
-def _build(policy_name: str, checkpoint: str | None, overrides: dict, protocol: Protocol):
-    from .policies import make_policy
-
-    policy = make_policy(policy_name, checkpoint=checkpoint, **overrides)
-    return make_env(protocol), policy
-
-
-def _init_worker(policy_name, checkpoint, overrides, protocol):
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    _WORKER["args"] = (policy_name, checkpoint, overrides, protocol)
-    _WORKER["env"], _WORKER["policy"] = _build(policy_name, checkpoint, overrides, protocol)
-
-
-def _worker_rollout(episode: Episode, max_steps: int, video_dir):
-    outcome = rollout(_WORKER["env"], _WORKER["policy"], episode, max_steps, video_dir)
-    if outcome["error"].startswith("simulator:"):  # a broken scene: start the next episode from a new env
-        _WORKER["env"].close()
-        _WORKER["env"] = make_env(_WORKER["args"][3])
-    return episode.id, outcome
 
 
 # --------------------------------------------------------------------------------------------------
@@ -143,6 +125,7 @@ class RunPolicy:
     display_name: str
     config: dict
     protocol: Protocol
+    needs_image: bool = True
     address: str | None = None
     description: dict | None = None
 
@@ -150,12 +133,13 @@ class RunPolicy:
 def resolve_policy(config: RunConfig) -> RunPolicy:
     """The run's policy: its config here (overrides applied), or what the server at ``remote://`` serves."""
     from .policies import PolicyError, load_policy_config, make_policy
-    from .policies.registry import REMOTE_PREFIX, apply_overrides
+    from .policies.registry import REMOTE_PREFIX, adapter_class, apply_overrides
 
     if not config.policy.startswith(REMOTE_PREFIX):
         policy_config = apply_overrides(load_policy_config(config.policy), config.checkpoint, **config.policy_overrides)
         return RunPolicy(config.policy, str(policy_config["display_name"]), policy_config,
-                         policy_protocol(policy_config, config.max_steps))
+                         policy_protocol(policy_config, config.max_steps),
+                         needs_image=bool(adapter_class(policy_config["adapter"]).needs_image))
     with make_policy(config.policy, checkpoint=config.checkpoint, **config.policy_overrides) as probe:
         description = probe.describe()
     name, served_config = description.get("name"), description.get("config")
@@ -163,7 +147,8 @@ def resolve_policy(config: RunConfig) -> RunPolicy:
         raise PolicyError(f"the server at {config.policy} does not say which policy it serves; "
                           f"a server must run the same ood-bench version as the client")
     return RunPolicy(name, str(description.get("display_name") or name), served_config,
-                     policy_protocol(description, config.max_steps), address=config.policy, description=description)
+                     policy_protocol(description, config.max_steps), needs_image=bool(description.get("needs_image", True)),
+                     address=config.policy, description=description)
 
 
 def policy_protocol(description: dict, max_steps: int | None = None) -> Protocol:
@@ -184,6 +169,7 @@ def run(config: RunConfig, log=print) -> RunSummary:
     policy_of_run = resolve_policy(config)
     protocol = policy_of_run.protocol
     max_steps = protocol.max_episode_steps
+    obs_mode = IMAGE_OBS_MODE if config.render else obs_mode_for(policy_of_run.needs_image, config.video)
     folder = config.folder(policy_of_run.name)
     store = RunStore(folder)
     run_id = folder.name
@@ -196,7 +182,6 @@ def run(config: RunConfig, log=print) -> RunSummary:
     existing = store.open(meta, identity_keys=("policy", "suite", "selection", "protocol"), overwrite=config.overwrite)
     done = {r["episode_id"] for r in existing}
     pending = [e for e in config.episodes if e.id not in done]
-    video_dir = folder / "videos" if config.video else None
     versions = meta["versions"]
     backend = _render_backend()
     successes = sum(bool(r.get("success")) for r in existing if r["episode_id"] in {e.id for e in config.episodes})
@@ -205,53 +190,77 @@ def run(config: RunConfig, log=print) -> RunSummary:
 
     def record_of(episode: Episode, outcome: dict) -> dict[str, Any]:
         return dict(run_id=run_id, **about_policy, **episode.labels(),
-                    **outcome, versions=versions, render_backend=backend,
+                    **outcome, versions=versions, render_backend=backend, obs_mode=obs_mode,
                     sim_freq=protocol.sim_freq, control_freq=protocol.control_freq, max_steps=max_steps,
                     finished_at=datetime.now(timezone.utc).isoformat(timespec="seconds"))
 
     preflight(pending)
-    serial = config.workers <= 1 or len(pending) <= 1
-    env = policy = None
-    if serial and pending:  # build before the progress bar, so that a bad setting fails cleanly
-        env, policy = _build(config.policy, config.checkpoint, config.policy_overrides, protocol)
+    spec = WorkerSpec(config.policy, protocol, obs_mode, max_steps, config.checkpoint, dict(config.policy_overrides),
+                      folder / "videos" if config.video else None)
+    # workers are built before the progress bar, so that a bad setting fails cleanly
+    executor = _executor(config, spec, len(pending)) if pending else None
     bar = _progress(len(config.episodes), len(config.episodes) - len(pending), config.progress)
     by_id = {e.id: e for e in pending}
     try:
-        if serial:
-            if pending:
-                try:
-                    for episode in pending:
-                        outcome = rollout(env, policy, episode, max_steps, video_dir)
-                        store.append(record_of(episode, outcome))
-                        successes += outcome["success"]
-                        errors += bool(outcome["error"])
-                        _advance(bar, successes, log, episode, outcome)
-                        if outcome["error"].startswith("simulator:"):
-                            env.close()
-                            env = make_env(protocol)
-                finally:
-                    env.close()
-                    policy.close()
-        else:
-            import multiprocessing
-
-            ctx = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(max_workers=config.workers, mp_context=ctx, initializer=_init_worker,
-                                     initargs=(config.policy, config.checkpoint, config.policy_overrides,
-                                               protocol)) as pool:
-                futures = [pool.submit(_worker_rollout, e, max_steps, video_dir) for e in pending]
-                for future in as_completed(futures):
-                    episode_id, outcome = future.result()
-                    store.append(record_of(by_id[episode_id], outcome))
-                    successes += outcome["success"]
-                    errors += bool(outcome["error"])
-                    _advance(bar, successes, log, by_id[episode_id], outcome)
+        if executor is not None:
+            for episode_id, outcome in executor.results(pending):
+                store.append(record_of(by_id[episode_id], outcome))
+                successes += outcome["success"]
+                errors += bool(outcome["error"])
+                _advance(bar, successes, log, by_id[episode_id], outcome)
     finally:
-        if bar is not None:
-            bar.close()
-        store.finalize(order=[e.id for e in config.episodes])
+        try:
+            if executor is not None:
+                executor.close()
+        finally:
+            if bar is not None:
+                bar.close()
+            store.finalize(order=[e.id for e in config.episodes])
     return RunSummary(folder, len(config.episodes), len(config.episodes) - len(pending), len(pending),
                       successes, errors, time.perf_counter() - started)
+
+
+def _executor(config: RunConfig, spec: WorkerSpec, pending: int):
+    if config.executor == "ray":
+        from .ray_executor import RayExecutor
+
+        return RayExecutor(spec, config.ray_options, workers=config.workers, pending=pending)
+    if config.executor != "process":
+        raise RunError(f"unknown executor {config.executor!r}; known: process, ray")
+    workers = min(config.workers or 1, pending)
+    return SerialExecutor(spec) if workers <= 1 else ProcessExecutor(spec, workers)
+
+
+class SerialExecutor:
+    """The episodes one after another in this process."""
+
+    def __init__(self, spec: WorkerSpec) -> None:
+        self.worker = EpisodeWorker(spec)
+
+    def results(self, episodes: Iterable[Episode]) -> Iterator[tuple[str, dict]]:
+        for episode in episodes:
+            yield self.worker.run(episode)
+
+    def close(self) -> None:
+        self.worker.close()
+
+
+class ProcessExecutor:
+    """The episodes spread over ``workers`` processes of this machine, each with its own env and policy."""
+
+    def __init__(self, spec: WorkerSpec, workers: int) -> None:
+        import multiprocessing
+
+        self.pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                                        initializer=init_process_worker, initargs=(spec,))
+
+    def results(self, episodes: Iterable[Episode]) -> Iterator[tuple[str, dict]]:
+        futures = [self.pool.submit(run_in_process_worker, e) for e in episodes]
+        for future in as_completed(futures):
+            yield future.result()
+
+    def close(self) -> None:
+        self.pool.shutdown(wait=True, cancel_futures=True)
 
 
 def preflight(episodes: list[Episode]) -> None:

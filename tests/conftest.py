@@ -28,5 +28,17 @@ def env():
     e.close()
 
 
+@pytest.fixture(scope="session")
+def clean_run(tmp_path_factory):
+    """The shared selection (runkit.SLICE) run serially with the scripted oracle: the records others must equal."""
+    from cliutil import ood_bench
+    from runkit import run_cmd
+
+    results = tmp_path_factory.mktemp("clean")
+    proc = ood_bench(*run_cmd(results, "--run-name", "clean"))
+    assert proc.returncode == 0, proc.stderr
+    return results / "clean"
+
+
 def pytest_configure(config):
     os.environ.setdefault("OMP_NUM_THREADS", "1")

@@ -100,3 +100,25 @@ def test_gym_make_from_another_project():
         assert gym.spec("OodBench-PickCokeCanVertical-v0").max_episode_steps == 80
     finally:
         env.close()
+
+
+def test_a_state_only_env_renders_the_first_frame_on_demand(env):
+    """Physics only (what the scripted oracle runs in) renders nothing by itself, but ``render_rgb_array()``
+    gives the same green-screened frame the image observation shows, and the physics is the same."""
+    from ood_bench.env import PickEnv
+
+    episode = suites.find_episode("distractor/pear/004")
+    obs, _ = env.reset(options={"episode": episode.spec})
+    action = np.array([0.02, 0.01, -0.02, 0.0, 0.0, 0.05, 0.5])
+    rendered = env.step(action)[0]
+    state_env = PickEnv(obs_mode="state_dict")
+    try:
+        state_obs, _ = state_env.reset(options={"episode": episode.spec})
+        assert "sensor_data" not in state_obs
+        np.testing.assert_array_equal(state_env.render_rgb_array()[0].cpu().numpy(), env.overhead_rgb(obs))
+        state_obs = state_env.step(action)[0]
+        np.testing.assert_array_equal(state_obs["extra"]["tcp_pose_at_base"].numpy(),
+                                      rendered["extra"]["tcp_pose_at_base"].numpy())
+        np.testing.assert_array_equal(state_obs["agent"]["qpos"].numpy(), rendered["agent"]["qpos"].numpy())
+    finally:
+        state_env.close()

@@ -1,6 +1,5 @@
-"""`ood-bench run` end to end: killed and resumed, parallel, remote, and then `ood-bench table`."""
+"""`ood-bench run` end to end: killed and resumed, parallel, remote, physics only or rendered, then `ood-bench table`."""
 
-import json
 import os
 import signal
 import socket
@@ -11,31 +10,9 @@ import time
 import pytest
 
 from cliutil import TESTS, ood_bench
+from runkit import SLICE, outcomes, records_of, run_cmd
 
 pytestmark = pytest.mark.slow
-SLICE = ["single/pear/004", "single/tomato_soup_can/004", "horizontal/012"]
-OUTCOME = ("episode_id", "success", "grasped", "consecutive_grasp", "lifted", "n_lift_significant", "steps", "error",
-           "target", "setting", "robot_texture", "obj_x", "obj_y", "prompt")
-
-
-def records_of(folder):
-    return [json.loads(line) for line in (folder / "records.jsonl").read_text().splitlines() if line.strip()]
-
-
-def outcomes(folder):
-    return sorted(tuple(r[k] for k in OUTCOME) for r in records_of(folder))
-
-
-def run_cmd(results, *extra):
-    return ["run", "--suite", "all", "--episodes", *SLICE, "--results-dir", results, "--quiet", *extra]
-
-
-@pytest.fixture(scope="module")
-def clean_run(tmp_path_factory):
-    results = tmp_path_factory.mktemp("clean")
-    proc = ood_bench(*run_cmd(results, "--run-name", "clean"))
-    assert proc.returncode == 0, proc.stderr
-    return results / "clean"
 
 
 def test_clean_run_records_every_field(clean_run):
@@ -47,7 +24,15 @@ def test_clean_run_records_every_field(clean_run):
                     "n_lift_significant", "steps", "seconds", "error", "versions", "seed", "render_backend"):
             assert key in r, key
         assert r["policy"] == "scripted" and r["error"] == "" and r["steps"] == 80
+        assert r["obs_mode"] == "state_dict"  # the oracle reads no image: physics only
     assert (clean_run / "records.parquet").exists() and (clean_run / "run.json").exists()
+
+
+def test_rendering_every_step_gives_the_same_records(tmp_path, clean_run):
+    proc = ood_bench(*run_cmd(tmp_path, "--run-name", "rendered", "--render"))
+    assert proc.returncode == 0, proc.stderr
+    assert outcomes(tmp_path / "rendered") == outcomes(clean_run)
+    assert {r["obs_mode"] for r in records_of(tmp_path / "rendered")} == {"rgb+segmentation"}
 
 
 def test_killed_run_resumes_without_duplicates_or_losses(tmp_path, clean_run):

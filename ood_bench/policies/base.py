@@ -17,6 +17,9 @@ The observation the runner passes is a dict:
                       y inner; optional: only Octo's SimplerEnv-style PRNG reads it),
      "state": dict of privileged simulator state (only the scripted policy reads it)}
 
+A policy that reads no image says so (``needs_image = False``, the scripted oracle): its episodes then run
+physics only and its observations have no ``"rgb"``.
+
 This module imports numpy only (and ``ood_bench.errors`` and ``ood_bench.protocol``, plain data), so that
 ``import ood_bench.policies`` works in a policy-only environment.
 """
@@ -70,6 +73,8 @@ class Policy(abc.ABC):
     ``policies/<name>.yaml`` (overrides applied), and implement ``reset`` and ``act``.
     """
 
+    needs_image: bool = True  # act() reads observation["rgb"]; False: the env renders nothing for this policy
+
     def __init__(self, config: Mapping[str, Any] | None = None) -> None:
         self.config: dict[str, Any] = dict(config or {})
         self._instruction: str | None = None
@@ -84,6 +89,12 @@ class Policy(abc.ABC):
 
     def should_terminate(self) -> bool:
         """True when the policy asked to end the episode with its last action."""
+        return False
+
+    @property
+    def can_batch(self) -> bool:
+        """Whether the policy computes the actions of many forks in one forward pass (``batching.py``:
+        ``prepare`` / ``infer_batch`` / ``finish``); the learned adapters do."""
         return False
 
     def act_batch(self, observations: Sequence[Mapping[str, Any]]) -> np.ndarray:
@@ -121,6 +132,7 @@ class Policy(abc.ABC):
             "class": f"{cls.__module__}:{cls.__qualname__}",
             "checkpoint": config.get("checkpoint"),
             "protocol": protocol.for_policy(config).as_dict(),  # the whole protocol it runs under
+            "needs_image": bool(self.needs_image),
             "config": _jsonable(config),
         }
 

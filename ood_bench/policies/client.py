@@ -10,18 +10,22 @@ dropped connection raises ``PolicyConnectionError``. After either, the connectio
 late reply must not be taken for the next one); ``reset()`` connects again, since a new episode
 needs no old state.
 
+A server that asks for a shared token gets it in the handshake (``token``, default ``$OOD_BENCH_TOKEN``); one
+that refuses it raises ``PolicyConnectionError`` saying so.
+
 Messages are msgpack with numpy arrays (``wire.py``), without per-message compression.
 """
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping
 from contextlib import ExitStack
 from typing import Any
 from urllib.parse import urlsplit
 
 import numpy as np
-from websockets.exceptions import WebSocketException
+from websockets.exceptions import InvalidStatus, WebSocketException
 from websockets.sync.client import connect
 
 from . import base, wire
@@ -30,6 +34,11 @@ from .base import Policy, PolicyConnectionError, PolicyError, PolicyTimeout, one
 DEFAULT_PORT = 8765
 MAX_MESSAGE_BYTES = 64 * 2**20  # one 640x512 RGB frame is ~1 MiB, websockets' default limit
 CLOSE_TIMEOUT_S = 2.0
+TOKEN_ENV = "OOD_BENCH_TOKEN"
+
+
+def authorization_header(token: str) -> str:
+    return f"Bearer {token}"
 
 
 def parse_remote_uri(uri: str) -> tuple[str, int]:
@@ -51,9 +60,11 @@ def _websocket_url(host: str, port: int) -> str:
 class RemotePolicy(Policy):
     """Client of a ``PolicyServer``; one connection, one episode stream."""
 
-    def __init__(self, uri: str, timeout_s: float = 120.0, connect_timeout_s: float = 10.0) -> None:
+    def __init__(self, uri: str, timeout_s: float = 120.0, connect_timeout_s: float = 10.0,
+                 token: str | None = None) -> None:
         super().__init__({"name": uri, "adapter": "remote", "checkpoint": None})
         self.uri = uri
+        self._token = token if token is not None else os.environ.get(TOKEN_ENV) or None
         self.host, self.port = parse_remote_uri(uri)
         self.address = f"{self.host}:{self.port}"
         self.timeout_s = float(timeout_s)
@@ -77,9 +88,18 @@ class RemotePolicy(Policy):
                     close_timeout=CLOSE_TIMEOUT_S,
                     max_size=MAX_MESSAGE_BYTES,
                     compression=None,
+                    additional_headers={"Authorization": authorization_header(self._token)} if self._token else None,
                 )
             )
             self._connection_scope = scope
+        except InvalidStatus as exc:
+            status = exc.response.status_code
+            if status == 401:
+                raise PolicyConnectionError(
+                    f"remote policy at {self.address} refused the connection: "
+                    f"{'wrong' if self._token else 'no'} token (set {TOKEN_ENV} to the server's --token)"
+                ) from None
+            raise PolicyConnectionError(f"remote policy at {self.address} refused the connection (HTTP {status})") from None
         except TimeoutError:
             raise PolicyTimeout(
                 f"remote policy at {self.address} did not accept a connection within {self.connect_timeout_s:g} s"
@@ -155,8 +175,14 @@ class RemotePolicy(Policy):
     def should_terminate(self) -> bool:
         return self._terminate
 
+    @property
+    def needs_image(self) -> bool:
+        """Whether the served policy reads the image (servers that do not say are assumed to)."""
+        return bool(self.server_description.get("needs_image", True))
+
     def fork(self) -> RemotePolicy:
-        return RemotePolicy(self.uri, timeout_s=self.timeout_s, connect_timeout_s=self.connect_timeout_s)
+        return RemotePolicy(self.uri, timeout_s=self.timeout_s, connect_timeout_s=self.connect_timeout_s,
+                            token=self._token)
 
     def close(self) -> None:
         self._disconnect()

@@ -6,11 +6,16 @@ neither, within seconds when a hub id is neither cached nor reachable), and fork
 loaded attribute (model, processor, statistics) and gets fresh per-episode state from
 ``_new_episode_state``, which is all a subclass defines for it. The remote server gives each connection a
 fork, so one model serves them all.
+
+``act`` is three phases (``batching.py``): ``prepare`` (per-episode work before the model, on this fork),
+``infer`` (the framework's one-sample call) and ``finish`` (per-episode work after it). A subclass defines
+them, and ``infer_batch``: one forward pass for the prepared requests of any forks of one model, which the
+server uses to batch its connections' requests; its results equal ``infer``'s within float tolerance.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar
 
 import numpy as np
@@ -65,6 +70,32 @@ class LearnedPolicy(Policy):
 
     def _new_episode_state(self) -> None:
         """Create every per-episode attribute (gripper, history, PRNG, ...); ``__init__`` and ``fork`` call it."""
+
+    # act = finish(infer(prepare(observation))) ---------------------------------------------------
+
+    def act(self, observation: Mapping[str, Any]) -> np.ndarray:
+        return self.finish(self.infer(self.prepare(observation)))
+
+    @property
+    def can_batch(self) -> bool:
+        return True
+
+    def prepare(self, observation: Mapping[str, Any]) -> Any:
+        """The model's input for this observation, updating this fork's pre-model state."""
+        raise NotImplementedError
+
+    def infer(self, request: Any) -> Any:
+        """The model's output for one prepared request, by the framework's one-sample call."""
+        raise NotImplementedError
+
+    def infer_batch(self, requests: Sequence[Any]) -> list[Any]:
+        """The model's outputs for requests prepared by any forks of this model: one forward pass where the
+        adapter can batch (subclasses override this), else one ``infer`` per request."""
+        return [self.infer(request) for request in requests]
+
+    def finish(self, output: Any) -> np.ndarray:
+        """The env's action from the model's output, updating this fork's post-model state."""
+        raise NotImplementedError
 
     def fork(self) -> LearnedPolicy:
         """A policy sharing this one's loaded model, with its own episode state."""

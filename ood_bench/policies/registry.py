@@ -31,7 +31,7 @@ ADAPTERS = {
     "rt1x": "ood_bench.policies.rt1x:RT1XPolicy",
 }
 
-REMOTE_OPTIONS = frozenset({"timeout_s", "connect_timeout_s"})
+REMOTE_OPTIONS = frozenset({"timeout_s", "connect_timeout_s", "token"})
 
 REQUIRED_KEYS = ("name", "display_name", "adapter", "checkpoint", "extra")
 
@@ -129,7 +129,7 @@ def make_policy(name: str, checkpoint: str | None = None, **overrides: Any) -> P
     """Build the policy ``name`` (a config name or ``remote://host:port``).
 
     ``checkpoint`` replaces the config's checkpoint (a local path or a hub id); ``overrides``
-    replace other settings. For a remote policy, ``timeout_s`` and ``connect_timeout_s`` may be
+    replace other settings. For a remote policy, ``timeout_s``, ``connect_timeout_s`` and ``token`` may be
     given; its checkpoint and settings belong to the server.
     """
     if name.startswith(REMOTE_PREFIX):

@@ -75,6 +75,7 @@ class ScriptedPolicy(Policy):
     """Oracle that needs ``observation["state"]`` (see ``PickEnv.privileged_state``)."""
 
     name = "scripted"
+    needs_image = False  # privileged state only: its episodes run physics only
 
     def __init__(self, config: dict | None = None):
         """``config``: the tunables of ``policies/scripted.yaml``, their one source (``make_policy("scripted")``)."""

@@ -43,6 +43,49 @@ class CountingPolicy(Policy):
         return bool(limit) and self.count >= limit
 
 
+class BatchingCountingPolicy(CountingPolicy):
+    """CountingPolicy in the three phases of a batching policy (``batching.py``); forks share ``calls``, which
+    keeps the size of every ``infer_batch`` call, and count the forks made (a refused client makes none)."""
+
+    def __init__(self, config=None):
+        super().__init__(config)
+        self.calls = {"batches": [], "forks": 0, "infer": 0}
+
+    @property
+    def can_batch(self):
+        return True
+
+    def fork(self):
+        twin = BatchingCountingPolicy(self.config)
+        twin.calls = self.calls
+        self.calls["forks"] += 1
+        return twin
+
+    def act(self, observation):
+        return self.finish(self.infer(self.prepare(observation)))
+
+    def prepare(self, observation):
+        instruction = self._follow_instruction(observation)
+        self.count += 1
+        return (float(observation_rgb(observation)[..., 0].mean()) / 255.0, self.count, instruction)
+
+    def infer(self, request):
+        self.calls["infer"] += 1
+        red, count, instruction = request
+        if "fail" in instruction:
+            raise ValueError("asked to fail")
+        if "sleep" in instruction:
+            time.sleep(self.config["sleep_s"])
+        return np.array([red, count, len(instruction), 0.0, 0.0, 0.0, self.config["gripper"]])
+
+    def infer_batch(self, requests):
+        self.calls["batches"].append(len(requests))
+        return [self.infer(request) for request in requests]
+
+    def finish(self, output):
+        return output
+
+
 def frame(red: int, shape=(512, 640, 3)) -> np.ndarray:
     image = np.zeros(shape, dtype=np.uint8)
     image[..., 0] = red
@@ -59,11 +102,12 @@ def observation(red: int, step: int, instruction: str = "pick coke can") -> dict
 
 
 @contextmanager
-def running_server(policy, port=0):
-    """``policy`` served by a ``PolicyServer`` on 127.0.0.1 in a thread, shut down after the block."""
+def running_server(policy, port=0, **options):
+    """``policy`` served by a ``PolicyServer`` on 127.0.0.1 in a thread (``options``: token, max_batch, ...),
+    shut down after the block."""
     from ood_bench.policies.server import PolicyServer
 
-    server = PolicyServer(policy, "127.0.0.1", port)
+    server = PolicyServer(policy, "127.0.0.1", port, **options)
     thread = threading.Thread(target=server.serve_forever, daemon=True)
     thread.start()
     try:

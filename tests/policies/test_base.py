@@ -65,3 +65,14 @@ def test_observation_rgb_is_checked():
         observation_rgb({})
     with pytest.raises(PolicyError, match="uint8"):
         observation_rgb({"rgb": np.zeros((512, 640, 3), dtype=np.float32)})
+
+
+def test_a_policy_says_whether_it_reads_the_image():
+    from ood_bench.policies import make_policy
+    from ood_bench.rollout import IMAGE_OBS_MODE, STATE_OBS_MODE, obs_mode_for
+
+    scripted = make_policy("scripted")
+    assert scripted.needs_image is False and scripted.describe()["needs_image"] is False
+    assert CountingPolicy().needs_image is True and CountingPolicy().describe()["needs_image"] is True
+    assert obs_mode_for(False) == STATE_OBS_MODE
+    assert obs_mode_for(False, video=True) == obs_mode_for(True) == IMAGE_OBS_MODE

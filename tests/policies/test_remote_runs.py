@@ -8,7 +8,7 @@ from contextlib import contextmanager
 import numpy as np
 import pytest
 
-from ood_bench import records, runner, suites
+from ood_bench import records, runner, suites, workers
 from ood_bench.policies import PolicyError, make_policy
 from ood_bench.policies.registry import POLICY_DIR_ENV
 from ood_bench.results import render_tables
@@ -33,8 +33,8 @@ def _stand_in_rollout(env, policy, episode, max_steps=None, video_dir=None):
 
 @pytest.fixture
 def no_simulator(monkeypatch):
-    monkeypatch.setattr(runner, "make_env", lambda protocol: _StandInEnv())
-    monkeypatch.setattr(runner, "rollout", _stand_in_rollout)
+    monkeypatch.setattr(workers, "make_env", lambda protocol, obs_mode: _StandInEnv())
+    monkeypatch.setattr(workers, "rollout", _stand_in_rollout)
     monkeypatch.setattr(runner, "preflight", lambda episodes: None)
 
 
