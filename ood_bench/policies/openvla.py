@@ -6,12 +6,20 @@ do_sample=False)`` (which unnormalises with BOUNDS_Q99 inside the model code), t
 rotation into a rotation vector and the gripper "open" value into SimplerEnv's relative sticky
 gripper command. The checkpoints differ only in config (``policies/*.yaml``).
 
+Batched (``infer_batch``, for a server gathering its connections' requests): OpenVLA's ``generate`` takes one
+prompt at a time, so the adapter decodes greedily itself, as ``predict_action`` does: the empty token 29871
+after the prompt, one multimodal forward pass of the whole batch (its cache kept), then the action's remaining
+tokens one step at a time through ``model.language_model`` with that cache, each the argmax; the tokens are
+turned into actions with the model's own ``bin_centers``, ``vocab_size`` and ``get_action_stats``. Prompts of
+different token lengths go in separate passes (OpenVLA inserts the image patches after the first token, so a
+padded batch would not give the unpadded result); in a suite, concurrent requests mostly share the prompt.
+
 torch, transformers and Pillow are imported in the constructor, not at module import.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -30,6 +38,8 @@ from .settings import (
 )
 
 DTYPES = ("auto", "bfloat16", "float16", "float32")
+EMPTY_TOKEN = 29871  # the token OpenVLA's predict_action appends after the prompt ('▁', as at training time)
+BATCHED_DECODING_API = ("language_model", "vocab_size", "bin_centers", "get_action_stats", "get_action_dim")
 ATTN_IMPLEMENTATIONS = ("auto", "flash_attention_2", "sdpa", "eager")
 
 
@@ -73,6 +83,8 @@ class OpenVLAPolicy(LearnedPolicy):
         self.source = self.checkpoint_source()  # a local directory, a cached hub snapshot, or a hub id to download
         self.processor, self.model = self._load(transformers)
         self._check_unnorm_key()
+        # a checkpoint whose code lacks OpenVLA's decoding attributes is batched one request at a time
+        self.batched_decoding = all(hasattr(self.model, name) for name in BATCHED_DECODING_API)
         self._new_episode_state()
 
     def _new_episode_state(self) -> None:
@@ -123,20 +135,62 @@ class OpenVLAPolicy(LearnedPolicy):
     def prompt(self, instruction: str) -> str:
         return conversions.format_prompt(instruction, self.settings.prompt_format)
 
-    def predict_raw(self, rgb: np.ndarray, instruction: str) -> np.ndarray:
-        """The model's unnormalised 7-D output: [xyz, roll pitch yaw, open gripper in [0, 1]]."""
-        image = self._pil_image.fromarray(conversions.resize_area(rgb, self.settings.image_size))
+    def prepare(self, observation: Mapping[str, Any]) -> Any:
+        """The processor's inputs (``input_ids``, ``pixel_values``) for SimplerEnv's resized frame and prompt."""
+        instruction = self._follow_instruction(observation)
+        image = self._pil_image.fromarray(conversions.resize_area(observation_rgb(observation), self.settings.image_size))
+        return self.processor(self.prompt(instruction), image)
+
+    def infer(self, inputs: Any) -> np.ndarray:
+        """The model's unnormalised 7-D output, [xyz, roll pitch yaw, open gripper in [0, 1]], by ``predict_action``."""
         with self._torch.inference_mode():
-            inputs = self.processor(self.prompt(instruction), image).to(self.device, dtype=self.dtype)
-            raw = self.model.predict_action(**inputs, unnorm_key=self.settings.unnorm_key, do_sample=False)
+            raw = self.model.predict_action(**inputs.to(self.device, dtype=self.dtype),
+                                            unnorm_key=self.settings.unnorm_key, do_sample=False)
+        return self._checked(raw)
+
+    def infer_batch(self, requests: Sequence[Any]) -> list[np.ndarray]:
+        """``infer`` for many requests: one greedy decoding per group of prompts of the same token length."""
+        if not self.batched_decoding or len(requests) == 1:
+            return [self.infer(inputs) for inputs in requests]
+        groups: dict[int, list[int]] = {}
+        for i, inputs in enumerate(requests):
+            groups.setdefault(int(inputs["input_ids"].shape[1]), []).append(i)
+        outputs: list[Any] = [None] * len(requests)
+        for rows in groups.values():
+            for i, raw in zip(rows, self._decode_batch([requests[i] for i in rows])):
+                outputs[i] = self._checked(raw)
+        return outputs
+
+    def _decode_batch(self, requests: Sequence[Any]) -> np.ndarray:
+        torch, model, key = self._torch, self.model, self.settings.unnorm_key
+        input_ids = torch.cat([inputs["input_ids"] for inputs in requests]).to(self.device)
+        pixel_values = torch.cat([inputs["pixel_values"] for inputs in requests]).to(self.device, dtype=self.dtype)
+        if not torch.all(input_ids[:, -1] == EMPTY_TOKEN):
+            empty = torch.full((input_ids.shape[0], 1), EMPTY_TOKEN, dtype=input_ids.dtype, device=self.device)
+            input_ids = torch.cat([input_ids, empty], dim=1)
+        dim = model.get_action_dim(key)
+        with torch.inference_mode():
+            out = model(input_ids=input_ids, pixel_values=pixel_values, use_cache=True)
+            tokens = [out.logits[:, -1].argmax(dim=-1)]
+            for _ in range(dim - 1):
+                out = model.language_model(input_ids=tokens[-1][:, None], past_key_values=out.past_key_values,
+                                           use_cache=True)
+                tokens.append(out.logits[:, -1].argmax(dim=-1))
+        tokens = torch.stack(tokens, dim=1).cpu().numpy()
+        bins = np.clip(model.vocab_size - tokens - 1, 0, model.bin_centers.shape[0] - 1)
+        normalized = model.bin_centers[bins]
+        stats = model.get_action_stats(key)
+        mask = np.asarray(stats.get("mask", np.ones_like(stats["q01"], dtype=bool)), dtype=bool)
+        high, low = np.asarray(stats["q99"]), np.asarray(stats["q01"])
+        return np.where(mask, 0.5 * (normalized + 1) * (high - low) + low, normalized)
+
+    def _checked(self, raw: Any) -> np.ndarray:
         raw = np.asarray(raw, dtype=np.float64).reshape(-1)
         if raw.shape != (7,):
             raise PolicyError(f"{self.label} predicted {raw.shape[0]} action values, expected 7")
         return raw
 
-    def act(self, observation: Mapping[str, Any]) -> np.ndarray:
-        instruction = self._follow_instruction(observation)
-        raw = self.predict_raw(observation_rgb(observation), instruction)
+    def finish(self, raw: np.ndarray) -> np.ndarray:
         return self.scaled_action(raw[:3], conversions.euler_xyz_to_axis_angle(*raw[3:6]), self._gripper.step(raw[6]))
 
     def close(self) -> None:
@@ -154,6 +208,7 @@ class OpenVLAPolicy(LearnedPolicy):
                 "device": str(self.device),
                 "dtype": str(self.dtype).removeprefix("torch."),
                 "attn_implementation": self.attn_implementation,
+                "batched_decoding": "greedy, one pass per prompt length" if self.batched_decoding else "one request at a time",
                 "transformers_version": _version("transformers"),
                 "torch_version": _version("torch"),
             }

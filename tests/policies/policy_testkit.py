@@ -116,3 +116,36 @@ def running_server(policy, port=0, **options):
         server.shutdown()
         thread.join(timeout=10)
         assert not thread.is_alive()
+
+
+def concurrent_episodes(uri, instructions, token=None, steps=5, make_observation=None):
+    """One client per instruction, each running an episode of ``steps`` acts, all clients stepping together
+    (a barrier before each act); returns ({client: actions (steps, 7)}, {client: first error})."""
+    from ood_bench.policies import PolicyError
+    from ood_bench.policies.client import RemotePolicy
+
+    make_observation = make_observation or (lambda i, step, text: observation(40 * i + 10 * step, step, text))
+    barrier = threading.Barrier(len(instructions))
+    actions, errors = {}, {}
+
+    def client(i, instruction):
+        remote = RemotePolicy(uri, token=token)
+        try:
+            remote.reset(instruction)
+            rows = []
+            for step in range(steps):
+                barrier.wait(timeout=60)
+                try:
+                    rows.append(remote.act(make_observation(i, step, instruction)))
+                except PolicyError as exc:
+                    errors.setdefault(i, str(exc))
+            actions[i] = np.stack(rows) if rows else None
+        finally:
+            remote.close()
+
+    threads = [threading.Thread(target=client, args=(i, text)) for i, text in enumerate(instructions)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join(timeout=120)
+    return actions, errors

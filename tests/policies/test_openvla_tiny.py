@@ -1,10 +1,11 @@
 """The OpenVLA loading path for real, on a tiny custom-code model saved into a temporary folder.
 
-The model (tiny_openvla/) has OpenVLA's interface: ``auto_map`` entries in its config,
-``trust_remote_code`` loading, a processor taking (text, image), and ``predict_action`` that
-unnormalises with BOUNDS_Q99 from ``norm_stats[unnorm_key]``. Its "network" is
-normalized = clamp(W @ [mean R, mean G, mean B, 1], -1, 1), so the expected actions are
-computed by hand below.
+The model (tiny_openvla/) has OpenVLA's structure: ``auto_map`` entries in its config, ``trust_remote_code``
+loading, a processor taking (text, image), image patches projected into a tiny Llama after <BOS>, and
+``predict_action`` decoding 7 action tokens greedily and unnormalising them with BOUNDS_Q99 from
+``norm_stats[unnorm_key]``. Its weights are random, so the expected actions are what the model returns when
+called directly on SimplerEnv's inputs, post-processed as SimplerEnv does. The batched path (one greedy
+decoding for many episodes' requests) must give the actions of the one-at-a-time path.
 """
 
 import json
@@ -16,8 +17,10 @@ transformers = pytest.importorskip("transformers", reason="the OpenVLA loading t
 torch = pytest.importorskip("torch")
 
 from ood_bench.policies import PolicyError, PolicyUnavailable, make_policy  # noqa: E402
-from ood_bench.policies.conversions import euler_xyz_to_axis_angle  # noqa: E402
+from ood_bench.policies import conversions  # noqa: E402
+from ood_bench.policies.batching import act_together  # noqa: E402
 from ood_bench.policies.openvla import OpenVLAPolicy  # noqa: E402
+
 
 @pytest.fixture(scope="module")
 def tiny_checkpoint(tmp_path_factory):
@@ -30,62 +33,122 @@ def tiny_checkpoint(tmp_path_factory):
     return folder
 
 
-def _image(red, green):
-    image = np.zeros((512, 640, 3), dtype=np.uint8)
-    image[..., 0], image[..., 1] = red, green
-    return image
+def _image(seed):
+    """A frame with structure: smooth colour gradients that differ per seed."""
+    rng = np.random.default_rng(seed)
+    y, x = np.mgrid[0:512, 0:640] / np.array([512.0, 640.0])[:, None, None]
+    channels = [np.sin(rng.uniform(1, 6) * x + rng.uniform(1, 6) * y + rng.uniform(0, 6)) for _ in range(3)]
+    return ((np.stack(channels, axis=-1) + 1) * 127.5).astype(np.uint8)
 
 
-def _observation(red, green, step):
-    return {"rgb": _image(red, green), "instruction": "pick coke can", "step": step, "state": {}}
+def _observation(seed, step, instruction="pick coke can"):
+    return {"rgb": _image(seed), "instruction": instruction, "step": step, "state": {}}
 
 
-def _prompt_seen(policy):
-    return bytes(policy.model.last_input_ids).decode("utf-8")
+def _prompt_seen(policy, row=0):
+    from tiny_openvla.processing_tinyvla import decode
+
+    return decode(policy.model.last_input_ids[row])
 
 
-def test_tiny_openvla_loads_and_acts_with_expected_values(tiny_checkpoint):
+def _direct_raw(policy, frame, prompt):
+    """The model through transformers' API alone: SimplerEnv's resize, the processor, predict_action."""
+    import cv2
+    from PIL import Image
+
+    inputs = policy.processor(prompt, Image.fromarray(cv2.resize(frame, (224, 224), interpolation=cv2.INTER_AREA)))
+    with torch.inference_mode():
+        raw = policy.model.predict_action(**inputs.to("cpu", dtype=policy.dtype), unnorm_key="fractal20220817_data",
+                                          do_sample=False)
+    return np.asarray(raw, dtype=np.float64)
+
+
+def test_tiny_openvla_loads_and_acts_as_the_model_called_directly(tiny_checkpoint):
     policy = make_policy("openvla", checkpoint=str(tiny_checkpoint))  # the shipped config, bfloat16 and all
     assert isinstance(policy, OpenVLAPolicy)
     policy.reset("pick coke can")
-
-    rotation = euler_xyz_to_axis_angle(0.2, 0.0, 0.3)
-    assert not np.allclose(rotation, [0.2, 0.0, 0.3])  # so the Euler conversion is visible
-
-    first = policy.act(_observation(255, 0, 0))  # open = 1.0; first step: gripper 0
-    assert first.shape == (7,) and first.dtype == np.float64 and np.all(np.isfinite(first))
-    np.testing.assert_allclose(first, [0.05, -0.1, -0.15, *rotation, 0.0], atol=1e-6)
-
-    second = policy.act(_observation(0, 255, 1))  # open 1 -> 0: rel = +1, sticky close
-    np.testing.assert_allclose(second, [0.05, -0.1, 0.15, *rotation, 1.0], atol=1e-6)
-    third = policy.act(_observation(0, 255, 2))  # still sticky
-    assert third[6] == 1.0
+    gripper = conversions.StickyGripper(15)
+    actions, expected = [], []
+    for step in range(6):
+        observation = _observation(step, step)
+        actions.append(policy.act(observation))
+        raw = _direct_raw(policy, observation["rgb"], "pick coke can")
+        expected.append(conversions.assemble_action(raw[:3], conversions.euler_xyz_to_axis_angle(*raw[3:6]),
+                                                    gripper.step(raw[6])))
+    actions = np.stack(actions)
+    assert actions.dtype == np.float64 and actions.shape == (6, 7) and np.all(np.isfinite(actions))
+    np.testing.assert_allclose(actions, np.stack(expected), atol=1e-6)
+    assert np.ptp(actions[:, :3], axis=0).max() > 0  # the image drives the actions
     assert _prompt_seen(policy) == "pick coke can"  # SimplerEnv's raw prompt reaches the model
 
 
 def test_tiny_openvla_template_prompt_and_describe(tiny_checkpoint):
     policy = make_policy("openvla", checkpoint=str(tiny_checkpoint), prompt_format="openvla_template", dtype="float32")
     policy.reset("Pick Coke Can")
-    policy.act(_observation(10, 20, 0))
+    policy.act(_observation(0, 0))
     assert _prompt_seen(policy) == "In: What action should the robot take to pick coke can?\nOut:"
     record = policy.describe()
     assert record["prompt_format"] == "openvla_template"
     assert record["checkpoint"] == str(tiny_checkpoint)
     assert record["dtype"] == "float32" and record["device"] == "cpu" and record["attn_implementation"] == "eager"
     assert record["unnorm_key"] == "fractal20220817_data"
+    assert record["batched_decoding"].startswith("greedy")
     json.dumps(record)
 
 
-def test_tiny_openvla_fork_shares_the_model_not_the_gripper(tiny_checkpoint):
+def test_tiny_openvla_fork_shares_the_model_not_the_episode_state(tiny_checkpoint):
     policy = make_policy("revla-ds-gradual", checkpoint=str(tiny_checkpoint), dtype="float32")
-    policy.reset("pick coke can")
-    policy.act(_observation(255, 0, 0))
-    assert policy.act(_observation(0, 0, 1))[6] == 1.0  # sticky close under way
+    reference = policy.fork()
+    for p in (policy, reference):
+        p.reset("pick coke can")
+    for step in range(3):
+        np.testing.assert_array_equal(policy.act(_observation(step, step)), reference.act(_observation(step, step)))
     twin = policy.fork()
     assert twin.model is policy.model
     twin.reset("pick coke can")
-    assert twin.act(_observation(0, 0, 0))[6] == 0.0  # a fresh first step
-    assert policy.act(_observation(0, 0, 2))[6] == 1.0  # the original is still sticky
+    fresh = make_policy("revla-ds-gradual", checkpoint=str(tiny_checkpoint), dtype="float32")
+    fresh.reset("pick coke can")
+    np.testing.assert_array_equal(twin.act(_observation(9, 0)), fresh.act(_observation(9, 0)))  # a fresh episode
+    np.testing.assert_array_equal(policy.act(_observation(3, 3)), reference.act(_observation(3, 3)))  # goes on
+
+
+def test_batched_greedy_decoding_gives_the_one_at_a_time_actions(tiny_checkpoint):
+    policy = make_policy("openvla", checkpoint=str(tiny_checkpoint), dtype="float32")
+    instructions = ["pick coke can", "pick pear", "pick coke can", "pick tomato soup can", "pick pear"]
+    batched, alone = [policy.fork() for _ in instructions], [policy.fork() for _ in instructions]
+    for a, b, instruction in zip(batched, alone, instructions):
+        a.reset(instruction)
+        b.reset(instruction)
+    rows = []
+    for step in range(4):
+        observations = [_observation(10 * i + step, step, text) for i, text in enumerate(instructions)]
+        together = np.stack(act_together(batched, observations))
+        one_by_one = np.stack([p.act(o) for p, o in zip(alone, observations)])
+        np.testing.assert_allclose(together, one_by_one, atol=1e-5)
+        rows.append(together)
+    assert np.ptp(np.stack(rows)[:, :, :3], axis=(0, 1)).max() > 0
+    # one multimodal pass per prompt length: the last one here holds the two "pick pear" requests
+    requests = [p.prepare(o) for p, o in zip(batched, observations)]
+    policy.infer_batch([requests[i] for i in (0, 1, 2, 4)])
+    assert len(policy.model.last_input_ids) == 2
+    assert sorted(_prompt_seen(policy, row) for row in range(2)) == ["pick pear", "pick pear"]
+
+
+def test_served_with_batching_each_client_gets_the_unbatched_actions(tiny_checkpoint):
+    from policy_testkit import concurrent_episodes, running_server
+
+    instructions = ["pick coke can", "pick pear", "pick coke can", "pick pear"]
+    policy = make_policy("openvla", checkpoint=str(tiny_checkpoint), dtype="float32")
+    results = {}
+    for max_batch in (1, 4):
+        with running_server(policy, max_batch=max_batch, max_wait_ms=2000) as server:
+            results[max_batch], errors = concurrent_episodes(
+                server.uri, instructions, steps=3, make_observation=lambda i, step, text: _observation(i + step, step, text))
+            assert errors == {}
+            sizes = server.batch_sizes
+    assert sizes == {4: 3}  # all four clients' requests in one batch, every step
+    for i in range(len(instructions)):
+        np.testing.assert_allclose(results[4][i], results[1][i], atol=1e-5)
 
 
 def test_unnorm_key_missing_from_checkpoint(tiny_checkpoint):
@@ -110,9 +173,8 @@ def test_missing_or_unreadable_checkpoint_is_unavailable(tmp_path):
 
 
 def test_wrong_image_size_would_be_refused_by_the_processor(tiny_checkpoint):
-    # the processor checks 224x224, so the test above proves the adapter resized the 640x512 frame
+    # the processor checks 224x224, so the tests above prove the adapter resized the 640x512 frame
     policy = make_policy("openvla", checkpoint=str(tiny_checkpoint), image_size=[200, 200], dtype="float32")
     policy.reset("pick coke can")
     with pytest.raises(ValueError, match="224x224"):
-        policy.act(_observation(0, 0, 0))
-
+        policy.act(_observation(0, 0))

@@ -37,7 +37,7 @@ EPISODE = "single/tomato_soup_can/004"
 REQUIRE_ENV = "OOD_BENCH_REQUIRE_POLICY_ENVS"
 
 IN_ENV_TESTS = {
-    "openvla": ["test_openvla_tiny.py", "test_checkpoints.py", "test_remote.py", "test_import_light.py"],
+    "openvla": ["test_openvla_tiny.py", "test_checkpoints.py", "test_remote.py", "test_serving.py", "test_import_light.py"],
     "rt1": ["test_rt1_tiny.py", "test_resize_tensorflow.py", "test_import_light.py"],
 }
 

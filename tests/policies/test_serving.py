@@ -2,7 +2,6 @@
 
 import subprocess
 import sys
-import threading
 
 import numpy as np
 import pytest
@@ -12,7 +11,7 @@ from ood_bench.policies import PolicyConnectionError, PolicyError, wire
 from ood_bench.policies.batching import Batcher
 from ood_bench.policies.client import TOKEN_ENV, RemotePolicy
 from ood_bench.policies.server import PolicyServer, is_loopback
-from policy_testkit import BatchingCountingPolicy, CountingPolicy, observation, running_server
+from policy_testkit import BatchingCountingPolicy, CountingPolicy, concurrent_episodes, observation, running_server
 
 TOKEN = "s3cret-token"
 
@@ -109,42 +108,14 @@ def test_malformed_messages_get_an_error_reply_and_the_server_stays_up(max_batch
 # --- batching ----------------------------------------------------------------------------------
 
 
-def _concurrent_episodes(server, instructions, steps=5, barrier_timeout=10):
-    """Each instruction an episode of its own client, all stepping together; the actions per client."""
-    barrier = threading.Barrier(len(instructions))
-    actions, errors = {}, {}
-
-    def client(i, instruction):
-        remote = RemotePolicy(server.uri, token=TOKEN)
-        try:
-            remote.reset(instruction)
-            rows = []
-            for step in range(steps):
-                barrier.wait(timeout=barrier_timeout)
-                try:
-                    rows.append(remote.act(observation(40 * i + 10 * step, step, instruction)))
-                except PolicyError as exc:
-                    errors.setdefault(i, str(exc))
-            actions[i] = np.stack(rows) if rows else None
-        finally:
-            remote.close()
-
-    threads = [threading.Thread(target=client, args=(i, text)) for i, text in enumerate(instructions)]
-    for thread in threads:
-        thread.start()
-    for thread in threads:
-        thread.join(timeout=60)
-    return actions, errors
-
-
 def test_batched_serving_gives_each_connection_its_own_episode_and_the_unbatched_actions():
     instructions = ["pick coke can", "pick pear", "pick mustard bottle", "pick tomato soup can"]
     with running_server(BatchingCountingPolicy(), token=TOKEN) as server:
-        unbatched, _ = _concurrent_episodes(server, instructions)
+        unbatched, _ = concurrent_episodes(server.uri, instructions, TOKEN)
         assert server.batch_sizes == {}
     policy = BatchingCountingPolicy()
     with running_server(policy, token=TOKEN, max_batch=4, max_wait_ms=2000) as server:
-        batched, _ = _concurrent_episodes(server, instructions)
+        batched, _ = concurrent_episodes(server.uri, instructions, TOKEN)
         sizes = server.batch_sizes
     for i, instruction in enumerate(instructions):
         np.testing.assert_array_equal(batched[i], unbatched[i])
@@ -156,7 +127,7 @@ def test_batched_serving_gives_each_connection_its_own_episode_and_the_unbatched
 def test_a_failing_request_fails_alone_in_its_batch():
     instructions = ["pick coke can", "please fail", "pick pear"]
     with running_server(BatchingCountingPolicy(), token=TOKEN, max_batch=3, max_wait_ms=2000) as server:
-        actions, errors = _concurrent_episodes(server, instructions, steps=2)
+        actions, errors = concurrent_episodes(server.uri, instructions, TOKEN, steps=2)
     assert set(errors) == {1} and "ValueError: asked to fail" in errors[1]
     assert actions[0].shape == (2, 7) and actions[2].shape == (2, 7) and actions[1] is None
 

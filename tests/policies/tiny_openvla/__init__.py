@@ -1,7 +1,10 @@
-"""A few-parameter stand-in for OpenVLA's Hugging Face custom code, used by test_openvla_tiny.py.
+"""A tiny stand-in for OpenVLA's Hugging Face custom code, used by the OpenVLA tests and benchmarks.
 
-It has OpenVLA's interface, not its network: ``AutoProcessor`` / ``AutoModelFor...`` load it with
-``trust_remote_code=True``; the processor turns (text, PIL image) into ``input_ids`` and
-``pixel_values``; ``predict_action(input_ids=..., pixel_values=..., unnorm_key=..., do_sample=False)``
-returns a 7-D action unnormalised with BOUNDS_Q99 from ``config.norm_stats[unnorm_key]``.
+It has OpenVLA's structure and interface, not its size: ``AutoProcessor`` / ``AutoModelFor...`` load it with
+``trust_remote_code=True``; the processor turns (text, PIL image) into ``input_ids`` and ``pixel_values``; the
+model projects 14x14 image patches into a two-layer Llama (``transformers.LlamaForCausalLM``) after <BOS>, as
+Prismatic does, and ``predict_action(input_ids=..., pixel_values=..., unnorm_key=..., do_sample=False)``
+decodes 7 action tokens greedily with ``generate`` and unnormalises their bin centres with BOUNDS_Q99 from
+``config.norm_stats[unnorm_key]``. Its weights are random (seeded), with an output head that only speaks action
+tokens, so its actions are whatever the image makes them: tests compare them with the model called directly.
 """
