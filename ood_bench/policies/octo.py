@@ -13,6 +13,10 @@ actions with the next PRNG key, ensemble the chunks of the last 4 steps (uniform
 with the mean/std of ``dataset_statistics[unnorm_key]`` on all 7 dims, turn the Euler rotation into a
 rotation vector and the gripper into SimplerEnv's relative sticky gripper command.
 
+Batched (``infer_batch``, a server gathering its connections' requests): ``sample_actions`` vmapped over the
+requests (each its own history, task and PRNG key), so every episode samples the noise its own key gives, as
+when called alone; the ensembler and the gripper stay with each episode's fork.
+
 PRNG (``rng:``): SimplerEnv builds ``PRNGKey(seed)``, splits it 5 times (to match Octo's server), then once
 per step, and never resets it: one process runs the 25 (coke can) or 9 (OOD) positions of one robot
 texture and setting in turn, x outer and y inner, so the key an episode starts from depends on its place
@@ -28,7 +32,7 @@ jax and octo are imported in the constructor, not at module import.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -105,6 +109,7 @@ class OctoPolicy(LearnedPolicy):
             ) from exc
         check_octo_1_0_checkpoint(self.model, self.settings.checkpoint)
         self.action_mean, self.action_std = self._action_statistics()
+        self._sample_batch = None  # sample_actions vmapped over requests, compiled at the first batch
         self._new_episode_state()
 
     def _action_statistics(self) -> tuple[np.ndarray, np.ndarray]:
@@ -161,26 +166,47 @@ class OctoPolicy(LearnedPolicy):
         if self.settings.rng == "per_episode":
             self._rng = self._initial_rng()
 
-    def predict_chunk(self, rgb: np.ndarray) -> np.ndarray:
-        """The model's normalised action chunk for this step, shape (action_horizon, 7)."""
-        frame = conversions.resize_lanczos(rgb, self.settings.image_size, backend=self.resize_backend)
-        frames, pad_mask = self._history.push(frame)
-        self._rng, key = self._jax.random.split(self._rng)
-        observation = {"image_primary": frames[None], "pad_mask": pad_mask[None]}  # octo 1.0's keys
-        chunk = np.asarray(self.model.sample_actions(observation, self._task, rng=key), dtype=np.float64)[0]
-        expected = (self.settings.action_horizon, 7)
-        if chunk.shape != expected:
-            raise PolicyError(f"Octo predicted a chunk of shape {chunk.shape}, expected {expected}")
-        return chunk
-
-    def act(self, observation: Mapping[str, Any]) -> np.ndarray:
+    def prepare(self, observation: Mapping[str, Any]) -> tuple[dict, Any, Any]:
+        """The model's inputs for this step: the frame history with its pad mask, the task, the next PRNG key."""
         self._follow_instruction(observation)
         if not self._episode_started:
             self._episode_started = True
             index = observation.get("episode_index")
             if self.settings.rng == "simpler_process" and index is not None:
                 self._rng = self.episode_key(index)
-        chunk = self.predict_chunk(observation_rgb(observation))
+        frame = conversions.resize_lanczos(observation_rgb(observation), self.settings.image_size,
+                                           backend=self.resize_backend)
+        frames, pad_mask = self._history.push(frame)
+        self._rng, key = self._jax.random.split(self._rng)
+        return {"image_primary": frames[None], "pad_mask": pad_mask[None]}, self._task, key  # octo 1.0's keys
+
+    def infer(self, request: tuple[dict, Any, Any]) -> np.ndarray:
+        """The model's normalised action chunk for one request, shape (action_horizon, 7)."""
+        observation, task, key = request
+        return self._checked(np.asarray(self.model.sample_actions(observation, task, rng=key), dtype=np.float64)[0])
+
+    def infer_batch(self, requests: Sequence[tuple[dict, Any, Any]]) -> list[np.ndarray]:
+        """``infer`` for many requests in one computation: ``sample_actions`` vmapped over the requests, so each
+        gets the noise of its own episode's PRNG key, as alone."""
+        if len(requests) == 1:
+            return [self.infer(requests[0])]
+        jax = self._jax
+        stack = lambda *leaves: np.stack([np.asarray(leaf) for leaf in leaves])  # noqa: E731
+        observations = jax.tree_util.tree_map(stack, *[r[0] for r in requests])
+        tasks = jax.tree_util.tree_map(stack, *[r[1] for r in requests])
+        keys = jax.numpy.stack([r[2] for r in requests])
+        if self._sample_batch is None:
+            self._sample_batch = jax.jit(jax.vmap(lambda o, t, k: self.model.sample_actions(o, t, rng=k)))
+        chunks = np.asarray(self._sample_batch(observations, tasks, keys), dtype=np.float64)[:, 0]
+        return [self._checked(chunk) for chunk in chunks]
+
+    def _checked(self, chunk: np.ndarray) -> np.ndarray:
+        expected = (self.settings.action_horizon, 7)
+        if chunk.shape != expected:
+            raise PolicyError(f"Octo predicted a chunk of shape {chunk.shape}, expected {expected}")
+        return chunk
+
+    def finish(self, chunk: np.ndarray) -> np.ndarray:
         normalized = self._ensembler.add(chunk) if self.settings.ensemble > 1 else chunk[0]
         raw = conversions.unnormalize_mean_std(normalized, self.action_mean, self.action_std)
         return self.scaled_action(raw[:3], conversions.euler_xyz_to_axis_angle(*raw[3:6]), self._gripper.step(raw[6]))

@@ -7,12 +7,17 @@ one ``policy.action`` call, and the raw outputs straight to the env (no unnormal
 Google robot): world_vector, rotation_delta as a rotation vector, gripper_closedness_action in
 [-1, 1] after the 1e-2 small-action filter. ``terminate_episode[0] > 0`` ends the episode.
 
+The policy is called with a batch dimension of its own (``batch_time_steps=False``): one episode is a batch of
+one, and ``infer_batch`` (a server gathering its connections' requests) stacks the episodes' observations and
+concatenates their policy states (each episode's frame history) into one ``policy.action`` call, then gives
+each episode its row of the actions and of the new state.
+
 tensorflow, tensorflow_hub and tf_agents are imported in the constructor, not at module import.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -55,7 +60,7 @@ class RT1XPolicy(LearnedPolicy):
 
     def __init__(self, config: Mapping[str, Any]) -> None:
         super().__init__(config)
-        require("tensorflow", policy=self.label, extra=self.extra)
+        self._tf = require("tensorflow", policy=self.label, extra=self.extra)
         hub = require("tensorflow_hub", policy=self.label, extra=self.extra)
         py_tf_eager_policy = require("tf_agents.policies.py_tf_eager_policy", policy=self.label, extra=self.extra)
         self._specs = require("tf_agents.specs", policy=self.label, extra=self.extra)
@@ -64,7 +69,7 @@ class RT1XPolicy(LearnedPolicy):
         self.source = self.checkpoint_source()
         try:
             self._tfa_policy = py_tf_eager_policy.SavedModelPyTFEagerPolicy(
-                model_path=self.source, load_specs_from_pbtxt=True, use_tf_function=True
+                model_path=self.source, load_specs_from_pbtxt=True, use_tf_function=True, batch_time_steps=False
             )
         except Exception as exc:  # TF raises OSError, ValueError or its own OpError subclasses
             raise PolicyUnavailable(
@@ -94,21 +99,41 @@ class RT1XPolicy(LearnedPolicy):
         self._observation = self._specs.zero_spec_nest(self._specs.from_spec(spec))
         self._policy_state = self._tfa_policy.get_initial_state(batch_size=1)
         # one action on the zero observation traces the graph, as SimplerEnv does on every reset
-        self._tfa_policy.action(self._transition(), self._policy_state)
+        self._tfa_policy.action(self._transitions([self._observation]), self._policy_state)
         self._embedding = np.asarray(self._embed([instruction])[0])
         self._terminate = False
         self._instruction = instruction
 
-    def _transition(self) -> Any:
-        return self._time_step.transition(self._observation, reward=np.zeros((), dtype=np.float32))
+    def _transitions(self, observations: Sequence[dict]) -> Any:
+        """One time step of a batch of observations (a batch of one for one episode)."""
+        batch = self._tf.nest.map_structure(lambda *leaves: np.stack([np.asarray(x) for x in leaves]), *observations)
+        size = len(observations)
+        return self._time_step.transition(batch, reward=np.zeros(size, dtype=np.float32),
+                                          discount=np.ones(size, dtype=np.float32))
 
-    def act(self, observation: Mapping[str, Any]) -> np.ndarray:
+    def prepare(self, observation: Mapping[str, Any]) -> tuple[dict, Any]:
+        """This step's observation (SimplerEnv's resized frame and the instruction's embedding) and policy state."""
         self._follow_instruction(observation)
         self._observation["image"] = conversions.resize_with_pad(observation_rgb(observation), self.settings.image_size)
         self._observation["natural_language_embedding"] = self._embedding
-        step = self._tfa_policy.action(self._transition(), self._policy_state)
-        self._policy_state = step.state
-        raw = {key: np.asarray(value, dtype=np.float64).reshape(-1) for key, value in step.action.items()}
+        return dict(self._observation), self._policy_state
+
+    def infer(self, request: tuple[dict, Any]) -> tuple[dict, Any]:
+        return self.infer_batch([request])[0]
+
+    def infer_batch(self, requests: Sequence[tuple[dict, Any]]) -> list[tuple[dict, Any]]:
+        """The raw outputs and the new policy state of each request, from one ``policy.action`` call."""
+        tf = self._tf
+        states = tf.nest.map_structure(lambda *parts: tf.concat(parts, axis=0), *[state for _, state in requests])
+        step = self._tfa_policy.action(self._transitions([observation for observation, _ in requests]), states)
+        outputs = []
+        for row in range(len(requests)):
+            action = {key: np.asarray(value[row], dtype=np.float64).reshape(-1) for key, value in step.action.items()}
+            outputs.append((action, tf.nest.map_structure(lambda t, row=row: t[row:row + 1], step.state)))
+        return outputs
+
+    def finish(self, output: tuple[dict, Any]) -> np.ndarray:
+        raw, self._policy_state = output
         missing = {"world_vector", "rotation_delta", "gripper_closedness_action", "terminate_episode"} - set(raw)
         if missing:
             raise PolicyError(f"RT-1-X output lacks {', '.join(sorted(missing))}")

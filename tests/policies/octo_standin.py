@@ -15,8 +15,10 @@ adapter relies on:
   third dimension on (an AssertionError, as octo's ``_verify_shapes``) and returns normalised actions of
   shape (batch, pred_horizon, action_dim).
 
-Its "network" is arithmetic, so tests can compute the expected actions: for the newest frame whose pad
-mask is 1, with R, G, B its mean channels in [0, 1] and n = jax.random.normal(rng, (4, 7)):
+Like octo's, it is written in jax (``sample_actions`` can be jitted and vmapped). Its "network" is arithmetic,
+so tests can compute the expected actions: for the newest frame whose pad mask is 1, with R, G, B its mean
+channels in [0, 1] and n = jax.random.normal(rng, (4, 7)) (the same noise for every row of a batch, as one key
+gives one draw):
 
     chunk[i] = [R, G - 0.5, B, 0.1 * i, -0.1, 0.2, 1 - R] + 0.01 * n[i]
 
@@ -29,6 +31,7 @@ import json
 from pathlib import Path
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 PRED_HORIZON = 4
@@ -77,38 +80,38 @@ class OctoModel:
                 continue  # octo only warns about extra keys
             if np.shape(value)[2:] != example[key].shape[2:]:
                 raise AssertionError("observations does not match example batch.")
-        images = np.asarray(observations["image_primary"])
+        images = observations["image_primary"]
         if images.dtype != np.uint8:
             raise AssertionError(f"image_primary must be uint8, got {images.dtype}")
         window = example["image_primary"].shape[1]
-        if images.shape[1] > window or np.shape(pad_mask) != images.shape[:2]:
-            raise AssertionError(f"pad mask {np.shape(pad_mask)} does not fit images {images.shape} (window {window})")
+        if np.shape(images)[1] > window or np.shape(pad_mask) != np.shape(images)[:2]:
+            raise AssertionError(f"pad mask {np.shape(pad_mask)} does not fit images {np.shape(images)} (window {window})")
         if "language_instruction" not in tasks or "pad_mask_dict" not in tasks:
             raise AssertionError("tasks must come from create_tasks")
 
     def _predict(self, observations, pad_mask, rng):
         if rng is None:
             raise TypeError("the diffusion action head needs an rng key")
-        key = np.asarray(rng)
-        if key.shape != (2,) or key.dtype != np.uint32:
-            raise TypeError(f"rng must be a jax PRNG key, got {key.dtype} {key.shape}")
-        images = np.asarray(observations["image_primary"], dtype=np.float64) / 255.0
-        mask = np.asarray(pad_mask, dtype=bool)
-        chunks = []
-        for b in range(images.shape[0]):
-            newest = np.flatnonzero(mask[b])[-1]
-            r, g, bl = images[b, newest].mean(axis=(0, 1))
-            noise = np.asarray(jax.random.normal(rng, (PRED_HORIZON, ACTION_DIM)), dtype=np.float64)
-            rows = [[r, g - 0.5, bl, 0.1 * i, -0.1, 0.2, 1.0 - r] for i in range(PRED_HORIZON)]
-            chunks.append(np.asarray(rows) + 0.01 * noise)
-        return np.stack(chunks)
+        if np.shape(rng) != (2,) or rng.dtype != np.uint32:
+            raise TypeError(f"rng must be a jax PRNG key, got {rng.dtype} {np.shape(rng)}")
+        images = jnp.asarray(observations["image_primary"], dtype=jnp.float32) / 255.0  # (batch, window, H, W, 3)
+        mask = jnp.asarray(pad_mask, dtype=bool)
+        window = images.shape[1]
+        newest = jnp.max(jnp.where(mask, jnp.arange(window), -1), axis=1)  # the newest frame with pad mask 1
+        frames = jnp.take_along_axis(images, newest[:, None, None, None, None], axis=1)[:, 0]
+        r, g, b = [frames[..., c].mean(axis=(1, 2)) for c in range(3)]  # (batch,)
+        step = 0.1 * jnp.arange(PRED_HORIZON, dtype=jnp.float32)[None, :]
+        ones = jnp.ones((images.shape[0], PRED_HORIZON), dtype=jnp.float32)
+        rows = jnp.stack([r[:, None] * ones, (g - 0.5)[:, None] * ones, b[:, None] * ones, step * ones, -0.1 * ones,
+                          0.2 * ones, (1.0 - r)[:, None] * ones], axis=-1)
+        return rows + 0.01 * jax.random.normal(rng, (PRED_HORIZON, ACTION_DIM))
 
     def sample_actions(self, observations, tasks, pad_mask=None, train=False, argmax=False, sample_shape=(),
                        rng=None, temperature=1.0):
         if pad_mask is None:
             pad_mask = observations["pad_mask"]  # octo 1.0: KeyError: 'pad_mask' for 1.5-style observations
         self._verify(observations, tasks, pad_mask)
-        self.last_window = np.asarray(observations["image_primary"]).shape[1]
+        self.last_window = np.shape(observations["image_primary"])[1]
         return self._predict(observations, pad_mask, rng)
 
 

@@ -150,3 +150,22 @@ def test_the_stand_in_enforces_octo_1_0s_pad_mask(octo_1_0):
 def test_unknown_unnorm_key_lists_the_checkpoints(octo_1_0):
     with pytest.raises(PolicyError, match="bridge_orig.*available: bridge_dataset, fractal20220817_data"):
         make_policy("octo-base", checkpoint=str(octo_1_0), unnorm_key="bridge_orig")
+
+
+def test_batched_sample_actions_gives_every_episode_its_own_actions(octo_1_0):
+    """One vmapped sample_actions for four episodes at different places of SimplerEnv's loop (their own PRNG
+    keys), each with its own history, ensembler and gripper: the actions of each episode run alone."""
+    from ood_bench.policies.batching import act_together
+
+    policy = make_policy("octo-base", checkpoint=str(octo_1_0))
+    batched, alone = [policy.fork() for _ in range(4)], [policy.fork() for _ in range(4)]
+    for p in batched + alone:
+        p.reset("pick coke can")
+    rows = []
+    for step in range(6):
+        observations = [_observation((60 * i + 40 * step) % 256, step, episode_index=i, green=30 * i) for i in range(4)]
+        together = np.stack(act_together(batched, observations))
+        np.testing.assert_allclose(together, np.stack([p.act(o) for p, o in zip(alone, observations)]), atol=1e-6)
+        rows.append(together)
+    rows = np.stack(rows)
+    assert np.ptp(rows[:, :, 0], axis=1).min() > 0  # the episodes differ from each other at every step

@@ -79,3 +79,27 @@ def test_missing_language_encoder_is_unavailable_with_one_line(tiny, tmp_path):
     with pytest.raises(PolicyUnavailable, match="language encoder") as info:
         _policy(tiny, language_encoder=str(tmp_path / "no-encoder"))
     assert "\n" not in str(info.value)
+
+
+def test_one_batched_policy_call_gives_each_episode_its_own_actions_and_state(tiny):
+    """Four episodes at different steps (their policy states differ: the tiny model's action depends on the
+    step count it keeps there), with different prompts and frames, in one batched call: the actions of each
+    episode run alone, step after step."""
+    from ood_bench.policies.batching import act_together
+
+    policy = _policy(tiny)
+    instructions = ["pick coke can", "pick pear", "pick coke can", "pick tomato soup can"]
+    batched, alone = [policy.fork() for _ in instructions], [policy.fork() for _ in instructions]
+    for i, (a, b, text) in enumerate(zip(batched, alone, instructions)):
+        a.reset(text)
+        b.reset(text)
+        for t in range(i):  # a head start of i steps
+            obs = {**_observation((20 * i, 0, 0), t), "instruction": text}
+            a.act(obs)
+            b.act(obs)
+    for t in range(3):
+        observations = [{**_observation((50 * i + 10 * t, 100, 30 * i), t + i), "instruction": text}
+                        for i, text in enumerate(instructions)]
+        together = np.stack(act_together(batched, observations))
+        np.testing.assert_allclose(together, np.stack([p.act(o) for p, o in zip(alone, observations)]), atol=1e-6)
+        np.testing.assert_allclose(together[:, 2], 0.002 * (t + np.arange(4)), atol=1e-6)  # each its own step count
