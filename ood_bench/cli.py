@@ -71,7 +71,7 @@ def cmd_run(args) -> int:
                                              ("--cpus-per-env", args.cpus_per_env != 1.0))
                     if value]
         if ray_only:
-            raise UsageError(f"{', '.join(ray_only)} need --executor ray")
+            raise UsageError(f"{', '.join(ray_only)}: only with --executor ray")
     config = runner.RunConfig(
         policy=args.policy, suite=args.suite, episodes=items, results_root=Path(args.results_dir), run_name=args.run_name,
         selection=selection, workers=args.workers, executor=args.executor, ray_options=ray_options, video=args.video,

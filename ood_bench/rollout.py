@@ -102,15 +102,23 @@ def _info_scalars(info: dict) -> dict:
     return out
 
 
+def failed_outcome(error: str) -> dict:
+    """The outcome of an episode that could not run at all."""
+    return dict(success=False, grasped=False, consecutive_grasp=False, lifted=False, n_lift_significant=0, steps=0,
+                error=error, seconds=0.0)
+
+
+def video_name(episode: Episode) -> str:
+    return episode.id.replace("/", "__") + ".mp4"
+
+
 def rollout(env, policy, episode: Episode, max_steps: int | None = None, video_dir: Path | None = None) -> dict:
     """Run one episode of at most ``max_steps`` control steps (by default the benchmark protocol's); returns its
     outcome fields (success, grasped, ..., steps, seconds, error)."""
     max_steps = horizon() if max_steps is None else max_steps
     start = time.perf_counter()
-    outcome = dict(success=False, grasped=False, consecutive_grasp=False, lifted=False, n_lift_significant=0,
-                   steps=0, error="")
-    video = EpisodeVideo(video_dir / (episode.id.replace("/", "__") + ".mp4"), fps=round(env.control_freq)) \
-        if video_dir else None
+    outcome = failed_outcome("")
+    video = EpisodeVideo(video_dir / video_name(episode), fps=round(env.control_freq)) if video_dir else None
     try:
         obs, info = env.reset(options={"episode": episode.spec})
         info = _info_scalars(info)

@@ -196,7 +196,8 @@ def run(config: RunConfig, log=print) -> RunSummary:
 
     preflight(pending)
     spec = WorkerSpec(config.policy, protocol, obs_mode, max_steps, config.checkpoint, dict(config.policy_overrides),
-                      folder / "videos" if config.video else None)
+                      folder.resolve() / "videos" if config.video else None,
+                      policy_config=None if policy_of_run.address else policy_of_run.config)
     # workers are built before the progress bar, so that a bad setting fails cleanly
     executor = _executor(config, spec, len(pending)) if pending else None
     bar = _progress(len(config.episodes), len(config.episodes) - len(pending), config.progress)

@@ -26,13 +26,17 @@ class WorkerSpec:
     checkpoint: str | None = None
     overrides: dict = field(default_factory=dict)
     video_dir: Path | None = None
+    policy_config: dict | None = None  # the run's resolved config: workers build exactly it (any machine)
 
     def build_env(self):
         return make_env(self.protocol, self.obs_mode)
 
     def build_policy(self):
         from .policies import make_policy
+        from .policies.registry import build_policy
 
+        if self.policy_config is not None:
+            return build_policy(self.policy_config)
         return make_policy(self.policy, checkpoint=self.checkpoint, **self.overrides)
 
 

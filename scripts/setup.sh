@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Set up ood-bench on a fresh Debian machine (or any machine with Python >= 3.10 and a Vulkan driver):
 #   - the Vulkan CPU driver (Mesa lavapipe >= 24.3) when running as root on Debian without a GPU driver,
-#   - a virtual environment in .venv with the CPU build of torch and ood-bench (editable, with test extras),
+#   - a virtual environment in .venv with the CPU build of torch and ood-bench (editable, with test extras and Ray),
 #   - the assets: downloaded from upstream GitHub, or copied from a local mirror when
 #     $OOD_BENCH_ASSET_MIRROR is set, then prepared.
 # Safe to run again: each step is skipped when already done.
@@ -46,8 +46,8 @@ install_python_packages() {
     log "installing torch (CPU)"
     .venv/bin/pip install -q "torch==2.13.0" || .venv/bin/pip install -q torch --index-url https://download.pytorch.org/whl/cpu
   fi
-  log "installing ood-bench and its test extras"
-  .venv/bin/pip install -q -e ".[dev]"
+  log "installing ood-bench, its test extras and Ray (the Ray executor's tests)"
+  .venv/bin/pip install -q -e ".[dev,ray]"
 }
 
 fetch_assets() {

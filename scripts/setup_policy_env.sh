@@ -5,6 +5,7 @@
 #   bash scripts/setup_policy_env.sh rt1       # RT-1-X: tensorflow 2.15, tf-agents 0.19, tensorflow-hub 0.16
 #   bash scripts/setup_policy_env.sh octo      # Octo 1.0 (octo-models/octo at 653c54a, cloned from GitHub)
 #   bash scripts/setup_policy_env.sh rt1 --with-tests   # also pytest, for the tests that run inside it
+#   bash scripts/setup_policy_env.sh openvla --with-ray # also Ray, for a GPU node of a Ray cluster (run --executor ray)
 #
 # The environment holds ood-bench's policies part (installed with --no-deps: no simulator, no pandas) with the
 # `policies` extra of pyproject.toml, plus the framework at the versions its checkpoints need (the extra of
@@ -20,22 +21,27 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
+usage="usage: bash scripts/setup_policy_env.sh openvla|rt1|octo [--with-tests] [--with-ray]"
 name="${1:-}"
-with_tests="${2:-}"
 case "$name" in
   openvla | rt1 | octo) ;;
   *)
-    echo "usage: bash scripts/setup_policy_env.sh openvla|rt1|octo [--with-tests]" >&2
+    echo "$usage" >&2
     exit 2
     ;;
 esac
-case "$with_tests" in
-  "" | --with-tests) ;;
-  *)
-    echo "usage: bash scripts/setup_policy_env.sh openvla|rt1|octo [--with-tests]" >&2
-    exit 2
-    ;;
-esac
+with_tests=""
+with_ray=""
+for flag in "${@:2}"; do
+  case "$flag" in
+    --with-tests) with_tests=1 ;;
+    --with-ray) with_ray=1 ;;
+    *)
+      echo "$usage" >&2
+      exit 2
+      ;;
+  esac
+done
 
 log() { printf '\n[setup %s] %s\n' "$name" "$*"; }
 
@@ -69,6 +75,9 @@ trap 'rm -f "$requirements"' EXIT
 extra policies > "$requirements"
 if [ -n "$with_tests" ]; then
   echo pytest >> "$requirements"
+fi
+if [ -n "$with_ray" ]; then
+  extra ray >> "$requirements"
 fi
 
 case "$name" in

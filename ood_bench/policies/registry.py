@@ -146,5 +146,9 @@ def make_policy(name: str, checkpoint: str | None = None, **overrides: Any) -> P
                 f"belong to the server (got {', '.join(unknown)})"
             )
         return RemotePolicy(name, **overrides)
-    config = apply_overrides(load_policy_config(name), checkpoint, **overrides)
+    return build_policy(apply_overrides(load_policy_config(name), checkpoint, **overrides))
+
+
+def build_policy(config: dict[str, Any]) -> Policy:
+    """The policy a loaded config (overrides applied) describes, built by its adapter."""
     return adapter_class(config["adapter"])(config)

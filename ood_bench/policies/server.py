@@ -252,8 +252,20 @@ def serve(
         server.shutdown()
 
 
-def serve_in_thread(server: PolicyServer) -> threading.Thread:
-    """Run ``server.serve_forever`` in a daemon thread (for servers inside other processes, e.g. a Ray actor)."""
-    thread = threading.Thread(target=server.serve_forever, name="policy-server", daemon=True)
-    thread.start()
-    return thread
+class ServingActor:
+    """A policy built and served inside another process (``run --executor ray --serve-policy`` makes this a Ray
+    actor on a GPU node): listening on all interfaces, a token required, served from a thread."""
+
+    def __init__(self, config: Mapping[str, Any], token: str, max_batch: int, max_wait_ms: float) -> None:
+        from .registry import build_policy
+
+        self.policy = build_policy(dict(config))
+        self.server = PolicyServer(self.policy, "0.0.0.0", 0, token=token, max_batch=max_batch, max_wait_ms=max_wait_ms)
+        self._thread = threading.Thread(target=self.server.serve_forever, name="policy-server", daemon=True)
+        self._thread.start()
+
+    def uri(self) -> str:
+        """remote://NODE:PORT, the node's address as its Ray cluster knows it."""
+        import ray
+
+        return f"remote://{ray.util.get_node_ip_address()}:{self.server.port}"

@@ -1,0 +1,187 @@
+"""Episodes as Ray actors, on one machine or many: ``ood-bench run --executor ray [--ray-address ADDR]``.
+
+Each env actor (``RayEnvActor``, ``cpus_per_env`` CPUs) holds one env and one policy, exactly as a ``--workers``
+process does (``workers.EpisodeWorker``), and runs one episode at a time; this process, the driver, keeps one
+episode in flight per actor and writes every record as its result comes back, so the records, the resume rule
+(episodes already recorded are skipped) and the failure isolation (a policy or simulator error fails its
+episode, recorded) are those of a local run. An actor that dies (its node lost, a crash) is replaced and its
+episode run again once on the new actor; if that one dies too the episode is recorded as failed. Videos are
+written on the actor's node and sent back to the run folder.
+
+The policy is either built by every env actor, or, with ``serve_policy``, built once in a policy actor with
+``policy_gpus`` GPUs that serves every env actor over the policy protocol (``ood-bench serve`` inside the actor,
+on the node's address with a random token, batching the env actors' concurrent requests: ``max_batch``, by
+default the number of env actors).
+"""
+
+from __future__ import annotations
+
+import os
+import secrets
+import tempfile
+from collections import deque
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from .policies.batching import DEFAULT_MAX_WAIT_MS
+from .records import RunError
+from .rollout import failed_outcome, video_name
+from .suites import Episode
+from .workers import EpisodeWorker, WorkerSpec
+
+RAY_FIX = "install it with: pip install 'ood-bench[ray]'"
+LOCAL_OBJECT_STORE_BYTES = 256 * 2**20  # episodes send records and small videos back, not frames
+
+
+@dataclass(frozen=True)
+class RayOptions:
+    address: str | None = None  # None: start a local Ray instance with this machine's CPUs
+    cpus_per_env: float = 1.0
+    serve_policy: bool = False
+    policy_gpus: float = 1.0
+    policy_cpus: float = 1.0
+    max_batch: int | None = None  # None: the number of env actors
+    max_wait_ms: float = DEFAULT_MAX_WAIT_MS
+
+
+class RayEnvActor(EpisodeWorker):
+    """An ``EpisodeWorker`` in a Ray actor: its video goes back to the driver as bytes."""
+
+    def __init__(self, spec: WorkerSpec) -> None:
+        self._video_dir = Path(tempfile.mkdtemp(prefix="ood-bench-video-")) if spec.video_dir else None
+        super().__init__(replace(spec, video_dir=self._video_dir), single_thread=True)
+
+    def ready(self) -> bool:
+        return True
+
+    def run_episode(self, episode: Episode) -> tuple[str, dict, bytes | None]:
+        episode_id, outcome = self.run(episode)
+        video = None
+        if self._video_dir is not None:
+            path = self._video_dir / video_name(episode)
+            if path.exists():
+                video = path.read_bytes()
+                path.unlink()
+        return episode_id, outcome, video
+
+
+def _import_ray():
+    try:
+        import ray
+    except ImportError:
+        raise RunError(f"--executor ray needs Ray: {RAY_FIX}") from None
+    return ray
+
+
+def _one_line(exc: BaseException, limit: int = 400) -> str:
+    return " ".join(str(exc).split())[:limit]
+
+
+class RayExecutor:
+    """Runs a run's pending episodes on Ray actors; ``results`` yields (episode id, outcome) as they finish."""
+
+    def __init__(self, spec: WorkerSpec, options: RayOptions | None, workers: int | None, pending: int) -> None:
+        self.ray = ray = _import_ray()
+        self.options = options = options or RayOptions()
+        self.video_dir = spec.video_dir
+        os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+        try:
+            if options.address:
+                ray.init(address=options.address, log_to_driver=False, logging_level="WARNING")
+            else:
+                ray.init(object_store_memory=LOCAL_OBJECT_STORE_BYTES, include_dashboard=False, log_to_driver=False,
+                         logging_level="WARNING")
+        except (ConnectionError, RuntimeError, ValueError) as exc:
+            raise RunError(f"cannot start or join Ray{f' at {options.address}' if options.address else ''}: "
+                           f"{_one_line(exc)}") from None
+        self.policy_actor = None
+        self.actors: list = []
+        try:
+            cpus = float(ray.cluster_resources().get("CPU", 0))
+            free = cpus - (options.policy_cpus if options.serve_policy else 0.0)
+            count = workers or max(1, int(free // options.cpus_per_env))
+            count = max(1, min(count, pending))
+            self.env_spec = self._serve_policy(spec, count) if options.serve_policy else spec
+            self.actor_class = ray.remote(num_cpus=options.cpus_per_env)(RayEnvActor)
+            self.actors = [self._start_actor() for _ in range(count)]
+            self._get([actor.ready.remote() for actor in self.actors], "the env actors")
+        except BaseException:
+            self.close()
+            raise
+
+    # -- set-up ------------------------------------------------------------------------------------
+
+    def _serve_policy(self, spec: WorkerSpec, env_actors: int) -> WorkerSpec:
+        """Start the policy actor; the env actors' spec then names it as remote://NODE:PORT with its token."""
+        from .policies.server import ServingActor
+
+        options = self.options
+        if spec.policy_config is None:
+            raise RunError(f"--serve-policy serves a named policy; {spec.policy} is served already")
+        token = secrets.token_urlsafe(24)
+        actor_class = self.ray.remote(num_cpus=options.policy_cpus, num_gpus=options.policy_gpus)(ServingActor)
+        self.policy_actor = actor_class.remote(spec.policy_config, token, options.max_batch or env_actors,
+                                               options.max_wait_ms)
+        uri = self._get(self.policy_actor.uri.remote(), "the policy actor")
+        return replace(spec, policy=uri, checkpoint=None, overrides={"token": token}, policy_config=None)
+
+    def _start_actor(self):
+        return self.actor_class.remote(self.env_spec)
+
+    def _get(self, ref, what: str):
+        try:
+            return self.ray.get(ref)
+        except self.ray.exceptions.RayError as exc:
+            raise RunError(f"{what} could not start: {_one_line(exc)}") from None
+
+    # -- the run -----------------------------------------------------------------------------------
+
+    def results(self, episodes: Iterable[Episode]) -> Iterator[tuple[str, dict]]:
+        ray = self.ray
+        queue = deque(episodes)
+        in_flight: dict = {}  # result ref -> (actor, episode, attempt)
+
+        def submit(actor, episode: Episode, attempt: int = 0) -> None:
+            in_flight[actor.run_episode.remote(episode)] = (actor, episode, attempt)
+
+        for actor in self.actors:
+            if queue:
+                submit(actor, queue.popleft())
+        while in_flight:
+            (ref,), _ = ray.wait(list(in_flight), num_returns=1)
+            actor, episode, attempt = in_flight.pop(ref)
+            try:
+                episode_id, outcome, video = ray.get(ref)
+            except ray.exceptions.RayActorError as exc:  # the actor is gone: replace it
+                self.actors.remove(actor)
+                actor = self._start_actor()
+                self.actors.append(actor)
+                if attempt == 0:
+                    submit(actor, episode, attempt=1)  # once more, on the new actor
+                    continue
+                episode_id, video = episode.id, None
+                outcome = failed_outcome(f"simulator: the Ray actor running it died twice ({_one_line(exc, 200)})")
+            except ray.exceptions.RayTaskError as exc:  # the worker itself failed (rebuilding its env)
+                self.actors.remove(actor)
+                ray.kill(actor)
+                actor = self._start_actor()
+                self.actors.append(actor)
+                episode_id, video = episode.id, None
+                outcome = failed_outcome(f"simulator: {_one_line(exc, 300)}")
+            if video is not None and self.video_dir is not None:
+                self.video_dir.mkdir(parents=True, exist_ok=True)
+                (self.video_dir / video_name(episode)).write_bytes(video)
+            if queue:
+                submit(actor, queue.popleft())
+            yield episode_id, outcome
+
+    def close(self) -> None:
+        ray = self.ray
+        for actor in self.actors + ([self.policy_actor] if self.policy_actor is not None else []):
+            try:
+                ray.kill(actor)
+            except Exception:  # noqa: BLE001 - already gone
+                pass
+        self.actors, self.policy_actor = [], None
+        ray.shutdown()

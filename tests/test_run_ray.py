@@ -1,0 +1,98 @@
+"""`ood-bench run --executor ray` on a local Ray instance with 2 CPUs: the records of a serial run, resumed
+after a killed driver, failures isolated as with --workers, and the policy served by an actor that batches."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from cliutil import TESTS, ood_bench
+from runkit import SLICE, outcomes, records_of, run_cmd
+
+ray = pytest.importorskip("ray", reason="the Ray executor needs ray (pip install 'ood-bench[ray]')")
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def ray_address():
+    """A local Ray instance with 2 CPUs, owned by this test process (the runs join it with --ray-address), so
+    that killing a run's driver leaves the instance up, and shutting it down here leaves nothing behind."""
+    saved = os.environ.get("PYTHONPATH")
+    os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (str(TESTS), saved) if p)  # the actors' imports
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    ray.init(num_cpus=2, object_store_memory=256 * 2**20, include_dashboard=False, log_to_driver=False)
+    try:
+        yield ray.get_runtime_context().gcs_address
+    finally:
+        ray.shutdown()
+        if saved is None:
+            os.environ.pop("PYTHONPATH", None)
+        else:
+            os.environ["PYTHONPATH"] = saved
+
+
+def ray_cmd(results, address, *extra):
+    return run_cmd(results, "--executor", "ray", "--ray-address", address, *extra)
+
+
+def test_ray_gives_the_records_of_a_serial_run(tmp_path, clean_run, ray_address):
+    proc = ood_bench(*ray_cmd(tmp_path, ray_address, "--run-name", "ray"))
+    assert proc.returncode == 0, proc.stderr
+    assert outcomes(tmp_path / "ray") == outcomes(clean_run)
+    assert "3 run now, 0 recorded before, 0 errors" in proc.stdout
+
+
+def test_a_killed_ray_run_resumes_without_duplicates_or_losses(tmp_path, clean_run, ray_address):
+    cmd = [sys.executable, "-m", "ood_bench.cli", *map(str, ray_cmd(tmp_path, ray_address, "--run-name", "killed",
+                                                                    "--workers", "1"))]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    records = tmp_path / "killed" / "records.jsonl"
+    deadline = time.time() + 600
+    while time.time() < deadline and not (records.exists() and records.read_text().count("\n") >= 1):
+        time.sleep(0.2)
+    os.kill(proc.pid, signal.SIGKILL)  # the driver dies mid-run; its actors go with it, the Ray instance stays
+    proc.wait()
+    assert len(records_of(tmp_path / "killed")) == 1
+    resumed = ood_bench(*ray_cmd(tmp_path, ray_address, "--run-name", "killed"))
+    assert resumed.returncode == 0, resumed.stderr
+    assert "2 run now, 1 recorded before" in resumed.stdout
+    ids = [r["episode_id"] for r in records_of(tmp_path / "killed")]
+    assert sorted(ids) == sorted(SLICE) and len(ids) == len(set(ids))
+    assert outcomes(tmp_path / "killed") == outcomes(clean_run)
+
+
+def test_a_failing_policy_fails_its_episodes_and_the_ray_run_goes_on(tmp_path, ray_address):
+    policies = tmp_path / "policies"
+    policies.mkdir()
+    (policies / "raising.yaml").write_text("name: raising\ndisplay_name: Raising\nadapter: 'faulty_policies:RaisingPolicy'\n"
+                                          "checkpoint: null\nextra: null\n")
+    proc = ood_bench("run", "--policy", "raising", "--suite", "single", "--limit", "2", "--max-steps", "4",
+                     "--executor", "ray", "--ray-address", ray_address, "--results-dir", tmp_path, "--quiet",
+                     env={"OOD_BENCH_POLICY_DIR": str(policies)})
+    assert proc.returncode == 0, proc.stderr
+    (run,) = [p for p in tmp_path.iterdir() if p.name.startswith("raising__")]
+    got = records_of(run)
+    assert len(got) == 2
+    for record in got:
+        assert record["error"] == "policy: RuntimeError: model exploded" and record["steps"] == 2
+
+
+def test_the_policy_served_by_a_ray_actor_gives_the_same_records(tmp_path, clean_run, ray_address):
+    episode = SLICE[0]
+    proc = ood_bench("run", "--suite", "all", "--episodes", episode, "--executor", "ray", "--ray-address", ray_address,
+                     "--serve-policy", "--policy-gpus", "0", "--policy-cpus", "0", "--results-dir", tmp_path,
+                     "--run-name", "served", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    (record,) = records_of(tmp_path / "served")
+    assert record["policy"] == "scripted" and record["obs_mode"] == "state_dict"
+    assert [o for o in outcomes(tmp_path / "served")] == [o for o in outcomes(clean_run) if o[0] == episode]
+
+
+def test_ray_options_without_the_ray_executor_are_bad_input(tmp_path):
+    from cliutil import one_line_error
+
+    line = one_line_error(ood_bench(*run_cmd(tmp_path, "--serve-policy")))
+    assert "--serve-policy: only with --executor ray" in line
