@@ -59,19 +59,7 @@ def cmd_run(args) -> int:
         raise UsageError(f"unknown policy {args.policy!r}; known: {', '.join(list_policies())}, or remote://HOST:PORT")
     items, selection = _select(args)
     overrides = _overrides(args.set)
-    ray_options = None
-    if args.executor == "ray":
-        from .ray_executor import RayOptions
-
-        ray_options = RayOptions(address=args.ray_address, cpus_per_env=args.cpus_per_env,
-                                 serve_policy=args.serve_policy, policy_gpus=args.policy_gpus,
-                                 policy_cpus=args.policy_cpus, max_batch=args.max_batch, max_wait_ms=args.max_wait_ms)
-    else:
-        ray_only = [flag for flag, value in (("--ray-address", args.ray_address), ("--serve-policy", args.serve_policy),
-                                             ("--cpus-per-env", args.cpus_per_env != 1.0))
-                    if value]
-        if ray_only:
-            raise UsageError(f"{', '.join(ray_only)}: only with --executor ray")
+    ray_options = _ray_options(args)
     config = runner.RunConfig(
         policy=args.policy, suite=args.suite, episodes=items, results_root=Path(args.results_dir), run_name=args.run_name,
         selection=selection, workers=args.workers, executor=args.executor, ray_options=ray_options, video=args.video,
@@ -83,6 +71,33 @@ def cmd_run(args) -> int:
           f"({summary.ran} run now, {summary.already_done} recorded before, {summary.errors} errors) "
           f"in {summary.seconds:.0f} s")
     return 0
+
+
+def _ray_options(args):
+    """The Ray executor's options, or None; a Ray-only flag without ``--executor ray`` is bad input."""
+    serving = {"--policy-gpus": args.policy_gpus, "--policy-cpus": args.policy_cpus, "--max-batch": args.max_batch,
+               "--max-wait-ms": args.max_wait_ms}
+    ray_only = {"--ray-address": args.ray_address, "--cpus-per-env": args.cpus_per_env,
+                "--serve-policy": args.serve_policy or None, **serving}
+    if args.executor != "ray":
+        given = [flag for flag, value in ray_only.items() if value is not None]
+        if given:
+            raise UsageError(f"{', '.join(given)}: only with --executor ray")
+        return None
+    given = [flag for flag, value in serving.items() if value is not None]
+    if given and not args.serve_policy:
+        raise UsageError(f"{', '.join(given)}: only with --serve-policy (the policy actor's resources and batching)")
+    from .ray_executor import RayOptions
+
+    defaults = RayOptions()
+    return RayOptions(address=args.ray_address, cpus_per_env=args.cpus_per_env or defaults.cpus_per_env,
+                      serve_policy=args.serve_policy, policy_gpus=_or(args.policy_gpus, defaults.policy_gpus),
+                      policy_cpus=_or(args.policy_cpus, defaults.policy_cpus), max_batch=args.max_batch,
+                      max_wait_ms=_or(args.max_wait_ms, defaults.max_wait_ms))
+
+
+def _or(value, default):
+    return default if value is None else value
 
 
 def cmd_table(args) -> int:
@@ -183,10 +198,11 @@ def cmd_serve(args) -> int:
     overrides = _overrides(args.set)
     PolicyServer.check_access(args.host, token, args.insecure)  # before the model loads
     with make_policy(args.policy, checkpoint=args.checkpoint, **overrides) as policy:
-        serve(policy, host=args.host, port=args.port, token=token, insecure=args.insecure,
-              max_batch=args.max_batch, max_wait_ms=args.max_wait_ms,
-              on_ready=lambda server: print(f"serving {args.policy} on {server.uri}"
-                                            f"{' (token required)' if token else ''}", flush=True))
+        server = serve(policy, host=args.host, port=args.port, token=token, insecure=args.insecure,
+                       max_batch=args.max_batch, max_wait_ms=args.max_wait_ms,
+                       on_ready=lambda server: print(f"serving {args.policy} ({server.about()}) on {server.uri}",
+                                                     flush=True))
+    print(f"stopped: {server.summary()}", flush=True)
     return 0
 
 
@@ -246,14 +262,18 @@ def _selection_arguments(p, default_suite: str):
     p.add_argument("--limit", type=positive_int, help="only the first N selected episodes")
 
 
-def _batching_arguments(p, default_batch: int | None):
+def _batching_arguments(p, server: bool):
+    """--max-batch and --max-wait-ms: of `serve` (default 1: no batching), or of `run --serve-policy`'s policy actor
+    (default: the number of env actors)."""
     from .policies.batching import DEFAULT_MAX_WAIT_MS
 
-    where = "1: one request at a time" if default_batch == 1 else "default: the number of env actors"
-    p.add_argument("--max-batch", type=positive_int, default=default_batch,
-                   help=f"gather up to N concurrent act requests into one forward pass ({where})")
-    p.add_argument("--max-wait-ms", type=non_negative_float, default=DEFAULT_MAX_WAIT_MS,
-                   help=f"wait at most this long for more requests to batch (default {DEFAULT_MAX_WAIT_MS:g} ms)")
+    prefix = "" if server else "Ray, --serve-policy: "
+    where = "default 1: one request at a time" if server else "default: the number of env actors"
+    p.add_argument("--max-batch", type=positive_int, default=1 if server else None,
+                   help=f"{prefix}gather up to N concurrent act requests into one forward pass ({where})")
+    p.add_argument("--max-wait-ms", type=non_negative_float, default=DEFAULT_MAX_WAIT_MS if server else None,
+                   help=f"{prefix}after the first request, wait at most this long for the other connections' "
+                        f"(default {DEFAULT_MAX_WAIT_MS:g} ms)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -273,15 +293,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--executor", choices=["process", "ray"], default="process",
                    help="where the episodes run: processes on this machine, or Ray actors (one env each)")
     p.add_argument("--ray-address", help="Ray cluster to join (ray start --head ...); default: a local Ray instance")
-    p.add_argument("--cpus-per-env", type=positive_float, default=1.0, help="Ray: CPUs each env actor reserves")
+    p.add_argument("--cpus-per-env", type=positive_float, help="Ray: CPUs each env actor reserves (default 1)")
     p.add_argument("--serve-policy", action="store_true",
                    help="Ray: build the policy once, in an actor that serves every env actor and batches their "
                         "requests, instead of once per env actor")
-    p.add_argument("--policy-gpus", type=non_negative_float, default=1.0,
-                   help="Ray, --serve-policy: GPUs the policy actor reserves (0 for a CPU policy)")
-    p.add_argument("--policy-cpus", type=non_negative_float, default=1.0,
-                   help="Ray, --serve-policy: CPUs the policy actor reserves")
-    _batching_arguments(p, default_batch=None)
+    p.add_argument("--policy-gpus", type=non_negative_float,
+                   help="Ray, --serve-policy: GPUs the policy actor reserves (default 1; 0 for a CPU policy)")
+    p.add_argument("--policy-cpus", type=non_negative_float,
+                   help="Ray, --serve-policy: CPUs the policy actor reserves (default 1)")
+    _batching_arguments(p, server=False)
     p.add_argument("--overwrite", action="store_true", help="discard this run's records and start over")
     p.add_argument("--run-name", help="results folder name (default <policy>__<suite>[__<selection hash>])")
     p.add_argument("--results-dir", default=str(paths.results_root()), help="where run folders go")
@@ -329,7 +349,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", nargs="+", metavar="KEY=VALUE")
     p.add_argument("--token", help="shared token clients must send (default $OOD_BENCH_TOKEN; needed off loopback)")
     p.add_argument("--insecure", action="store_true", help="serve off loopback without a token")
-    _batching_arguments(p, default_batch=1)
+    _batching_arguments(p, server=True)
     p.set_defaults(func=cmd_serve)
     return parser
 

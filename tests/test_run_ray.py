@@ -94,5 +94,8 @@ def test_the_policy_served_by_a_ray_actor_gives_the_same_records(tmp_path, clean
 def test_ray_options_without_the_ray_executor_are_bad_input(tmp_path):
     from cliutil import one_line_error
 
-    line = one_line_error(ood_bench(*run_cmd(tmp_path, "--serve-policy")))
-    assert "--serve-policy: only with --executor ray" in line
+    line = one_line_error(ood_bench(*run_cmd(tmp_path, "--serve-policy", "--cpus-per-env", "2")))
+    assert "--cpus-per-env, --serve-policy: only with --executor ray" in line
+    line = one_line_error(ood_bench(*run_cmd(tmp_path, "--executor", "ray", "--max-batch", "4")))
+    assert "--max-batch: only with --serve-policy" in line
+    assert not any(tmp_path.iterdir())  # refused before anything ran

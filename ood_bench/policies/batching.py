@@ -28,7 +28,7 @@ from typing import Any
 
 from .base import PolicyError
 
-DEFAULT_MAX_WAIT_MS = 5.0
+DEFAULT_MAX_WAIT_MS = 20.0  # a fraction of a 7B model's forward pass; spreads of a few ms between clients still batch
 
 
 class _Pending:

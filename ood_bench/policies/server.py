@@ -68,7 +68,9 @@ class PolicyHost:
         self.max_batch, self.max_wait_ms = int(max_batch), float(max_wait_ms)
         self._lock = threading.RLock()  # every call into the model
         self._prepare_lock = threading.Lock()  # batched acts' pre-model work (tokenizers are not thread-safe)
+        self._count_lock = threading.Lock()
         self._streams = 0
+        self.acts = 0  # act requests answered
         self.batcher = None
         if self.max_batch > 1 and policy.can_batch:
             self.batcher = Batcher(self._infer_batch, self.max_batch, self.max_wait_ms / 1000.0, lambda: self._streams)
@@ -98,6 +100,8 @@ class PolicyHost:
             with self._prepare_lock:
                 request = fork.prepare(args["observation"])
             action = fork.finish(self.batcher.submit(request))
+            with self._count_lock:
+                self.acts += 1
             return {"action": np.asarray(action, dtype=np.float64), "terminate": bool(fork.should_terminate())}
         with self._lock:
             if op == "hello":
@@ -109,6 +113,7 @@ class PolicyHost:
                 return None
             if op == "act":
                 action = np.asarray(fork.act(args["observation"]), dtype=np.float64)
+                self.acts += 1
                 return {"action": action, "terminate": bool(fork.should_terminate())}
         raise PolicyError(f"unknown request {op!r}")
 
@@ -150,11 +155,33 @@ class PolicyServer:
     def uri(self) -> str:
         return f"remote://{self.host}:{self.port}"
 
+    def about(self) -> str:
+        """Who may connect and how requests are batched, in words (``ood-bench serve`` prints it)."""
+        access = ("token required" if self._authorization else
+                  "no token: loopback only" if is_loopback(self.host) else "no token (--insecure): open to anyone")
+        host, batcher = self.host_of_policy, self.host_of_policy.batcher
+        if batcher is not None:
+            batching = f"batching up to {batcher.max_batch} requests, waiting at most {host.max_wait_ms:g} ms for them"
+        elif host.max_batch > 1:
+            batching = "one request at a time: the policy has no batched call"
+        else:
+            batching = "one request at a time"
+        return f"{access}; {batching}"
+
     @property
-    def batch_sizes(self):
+    def batch_sizes(self) -> dict[int, int]:
         """Forward passes by batch size so far (empty when the server does not batch)."""
         batcher = self.host_of_policy.batcher
         return dict(batcher.batch_sizes) if batcher is not None else {}
+
+    def summary(self) -> str:
+        """What was served, in words (``ood-bench serve`` prints it when stopped)."""
+        sizes = self.batch_sizes
+        if not sizes:
+            return f"answered {self.host_of_policy.acts} act requests one at a time"
+        passes = ", ".join(f"{count} of {size} request{'s' if size > 1 else ''}"
+                           for size, count in sorted(sizes.items(), reverse=True))
+        return f"answered {self.host_of_policy.acts} act requests in {sum(sizes.values())} forward passes: {passes}"
 
     def serve_forever(self) -> None:
         with self._state_lock:
@@ -237,8 +264,9 @@ def serve(
     max_batch: int = 1,
     max_wait_ms: float = DEFAULT_MAX_WAIT_MS,
     on_ready: Callable[[PolicyServer], None] | None = None,
-) -> None:
-    """Serve ``policy`` until interrupted (blocking). ``on_ready`` gets the listening server."""
+) -> PolicyServer:
+    """Serve ``policy`` until interrupted (blocking). ``on_ready`` gets the listening server; the stopped server
+    is returned (its ``summary()`` says what it served)."""
     server = PolicyServer(policy, host, port, token=token, insecure=insecure, max_batch=max_batch,
                           max_wait_ms=max_wait_ms)
     logger.info("serving %s on %s", server.prototype.describe().get("name"), server.uri)
@@ -250,6 +278,7 @@ def serve(
         pass
     finally:
         server.shutdown()
+    return server
 
 
 class ServingActor:

@@ -1,7 +1,11 @@
 """`ood-bench serve`: the shared token, malformed messages, and batching concurrent connections."""
 
+import os
+import signal
 import subprocess
 import sys
+from contextlib import contextmanager
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,6 +18,7 @@ from ood_bench.policies.server import PolicyServer, is_loopback
 from policy_testkit import BatchingCountingPolicy, CountingPolicy, concurrent_episodes, observation, running_server
 
 TOKEN = "s3cret-token"
+HERE = Path(__file__).resolve().parent
 
 
 # --- the token ---------------------------------------------------------------------------------
@@ -67,6 +72,61 @@ def test_cli_refuses_off_loopback_without_a_token_before_loading_the_model(monke
                            "--port", "0"], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and "needs a shared token" in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
+
+
+@contextmanager
+def cli_server(tmp_path, adapter, *args, token_env=None):
+    """`ood-bench serve --port 0 ARGS` in a subprocess serving a policy_testkit class (``adapter``), with
+    $OOD_BENCH_TOKEN = ``token_env``; yields (process, the line it printed when ready, its URI); stopped with
+    Ctrl-C's signal afterwards."""
+    (tmp_path / "toy.yaml").write_text(f"name: toy\ndisplay_name: Toy\nadapter: 'policy_testkit:{adapter}'\n"
+                                       "checkpoint: null\nextra: null\n")
+    env = {k: v for k, v in os.environ.items() if k != TOKEN_ENV}
+    env.update(OOD_BENCH_POLICY_DIR=str(tmp_path), PYTHONPATH=os.pathsep.join([str(HERE), env.get("PYTHONPATH", "")]))
+    if token_env is not None:
+        env[TOKEN_ENV] = token_env
+    proc = subprocess.Popen([sys.executable, "-m", "ood_bench.cli", "serve", "--policy", "toy", "--port", "0", *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        line = proc.stdout.readline()
+        assert "remote://" in line, proc.stderr.read() if proc.poll() is not None else line
+        yield proc, line, line.split()[-1]
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=60)
+
+
+def test_cli_serve_takes_the_token_from_the_environment_and_refuses_clients_without_it(tmp_path, monkeypatch):
+    monkeypatch.delenv(TOKEN_ENV, raising=False)
+    with cli_server(tmp_path, "CountingPolicy", "--max-batch", "4", token_env=TOKEN) as (proc, line, uri):
+        assert "(token required; one request at a time: the policy has no batched call)" in line
+        with pytest.raises(PolicyConnectionError, match="refused the connection: no token"):
+            RemotePolicy(uri, connect_timeout_s=5)
+        monkeypatch.setenv(TOKEN_ENV, TOKEN)  # the client reads it too
+        client = RemotePolicy(uri)
+        client.reset("pick coke can")
+        assert client.act(observation(0, 0))[1] == 1
+        client.close()
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, err
+    assert "stopped: answered 1 act requests one at a time" in out
+
+
+def test_cli_serve_insecure_serves_every_interface_without_a_token(tmp_path, monkeypatch):
+    monkeypatch.delenv(TOKEN_ENV, raising=False)
+    with cli_server(tmp_path, "BatchingCountingPolicy", "--host", "0.0.0.0", "--insecure", "--max-batch", "2",
+                    "--max-wait-ms", "1") as (proc, line, uri):
+        assert "(no token (--insecure): open to anyone; batching up to 2 requests, waiting at most 1 ms" in line
+        assert uri.startswith("remote://0.0.0.0:")
+        client = RemotePolicy(uri.replace("0.0.0.0", "127.0.0.1"))
+        client.reset("pick coke can")
+        assert client.act(observation(0, 0))[1] == 1
+        client.close()
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=60)
+    assert "stopped: answered 1 act requests in 1 forward passes: 1 of 1 request" in out
 
 
 # --- malformed messages ------------------------------------------------------------------------
