@@ -28,9 +28,11 @@ NORM_STATS = {
     }
 }
 
-# a two-layer Llama with OpenVLA's vocabulary (32000 tokens padded to a multiple of 64; the last 256 of the
-# 32000 are the action bins) and 4x4 patches of 56x56 pixels
-LLAMA_CONFIG = dict(vocab_size=32064, hidden_size=16, intermediate_size=32, num_hidden_layers=2, num_attention_heads=2,
+# a Llama as deep as OpenVLA's Llama-2-7B (32 layers) but 8 wide, so that a forward pass costs its layers'
+# sequential passes, not arithmetic, and about the same for a batch as for one request (as the 7B model on a GPU),
+# with OpenVLA's vocabulary (32000 tokens padded to a multiple of 64; the last 256 of the 32000 are the action
+# bins), and 4x4 patches of 56x56 pixels
+LLAMA_CONFIG = dict(vocab_size=32064, hidden_size=8, intermediate_size=16, num_hidden_layers=32, num_attention_heads=2,
                    num_key_value_heads=2, max_position_embeddings=512, bos_token_id=1, eos_token_id=2,
                    pad_token_id=32000, tie_word_embeddings=False)
 PATCH_SIZE = 56
