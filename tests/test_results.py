@@ -371,3 +371,13 @@ def test_bad_arguments(records):
     with pytest.raises(UsageError):
         R.render_tables(records, tables=("IV",))
     assert R.render_tables(records, fmt="text") == R.render_tables(records, fmt="markdown")
+
+
+def test_cell_parts_are_the_pieces_of_its_text():
+    cell = R.Cell.rate(10, 36, paper="0.278")
+    parts = cell.parts()
+    assert parts == {"value": "0.278", "interval": "[0.16, 0.44]", "n": "n=36", "paper": "0.278"}
+    assert cell.text(compare_paper=True) == "0.278 [0.16, 0.44] n=36 (paper 0.278)"
+    assert R.Cell(paper="0.1").parts() == {"value": "—", "interval": "", "n": "", "paper": "0.1"}
+    assert R.Cell(3.0, "count").parts()["value"] == "3" and R.Cell(0.0001, "p").parts()["value"] == "<0.001"
+    assert R.Cell.published("0.440").parts()["value"] == "0.440"

@@ -11,13 +11,13 @@ Records are read by ``ood_bench.records`` (``load_records``).
 
 from .model import Cell, Column, Row, Table, format_rate, ood_cells
 from .paper import Reference, load_paper, published_tables, value_columns
-from .render import CSV_COLUMNS, FORMATS, TABLE_IDS, latex_escape, render, render_paper, render_tables
+from .render import CSV_COLUMNS, FORMATS, TABLE_IDS, build_tables, latex_escape, render, render_paper, render_tables
 from .stats import Z95, difference_interval, mcnemar_exact, wilson_interval
 from .tables import GRASP_METRICS, indomain_table, ood_table, paired_indomain_ood, paired_policies, partial_table
 
 __all__ = [
     "CSV_COLUMNS", "FORMATS", "GRASP_METRICS", "TABLE_IDS", "Z95", "Cell", "Column", "Reference", "Row", "Table",
-    "difference_interval", "format_rate", "indomain_table", "latex_escape", "load_paper", "mcnemar_exact",
+    "build_tables", "difference_interval", "format_rate", "indomain_table", "latex_escape", "load_paper", "mcnemar_exact",
     "ood_cells", "ood_table", "paired_indomain_ood", "paired_policies", "partial_table", "published_tables",
     "render", "render_paper", "render_tables", "value_columns", "wilson_interval",
 ]

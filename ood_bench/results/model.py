@@ -41,22 +41,32 @@ class Cell:
         """A number of the paper on its own (``table --paper``), printed exactly as published."""
         return cls(float(text) if text else None, "published", paper=text or None)
 
-    def text(self, compare_paper: bool = False) -> str:
+    def parts(self) -> dict[str, str]:
+        """The printed pieces of the cell: ``value`` ('0.278', '+0.120', '12', '<0.001', '—'), ``interval``
+        ('[0.16, 0.44]', or '' when there is none), ``n`` ('n=36' or '') and ``paper`` (as published, or '')."""
+        out = {"value": MISSING, "interval": "", "n": "", "paper": self.paper or ""}
         if self.kind == "published":
-            return self.paper or MISSING
-        if self.value is None:
-            out = MISSING
+            out["value"] = self.paper or MISSING
+        elif self.value is None:
+            return out
         elif self.kind == "count":
-            out = str(int(self.value))
+            out["value"] = str(int(self.value))
         elif self.kind == "p":
-            out = f"{self.value:.3f}" if self.value >= 0.001 else "<0.001"
+            out["value"] = f"{self.value:.3f}" if self.value >= 0.001 else "<0.001"
         else:
             sign = "+" if self.kind == "diff" else ""
-            out = f"{self.value:{sign}.3f}"
+            out["value"] = f"{self.value:{sign}.3f}"
             if not (math.isnan(self.lo) or math.isnan(self.hi)):
-                out += f" [{self.lo:{sign}.2f}, {self.hi:{sign}.2f}]"
+                out["interval"] = f"[{self.lo:{sign}.2f}, {self.hi:{sign}.2f}]"
             if self.n is not None:
-                out += f" n={self.n}"
+                out["n"] = f"n={self.n}"
+        return out
+
+    def text(self, compare_paper: bool = False) -> str:
+        parts = self.parts()
+        if self.kind == "published":
+            return parts["value"]
+        out = " ".join(parts[k] for k in ("value", "interval", "n") if parts[k])
         if compare_paper and self.paper:
             out += f" (paper {self.paper})"
         return out
@@ -91,6 +101,10 @@ class Table:
     notes: list[str] = field(default_factory=list)  # always shown
     paper_notes: list[str] = field(default_factory=list)  # shown with compare_paper
     empty: str = "No records for this table."
+
+    def shown_notes(self, compare_paper: bool = False) -> list[str]:
+        """The notes printed under the table: its own, and the paper's when compared with it."""
+        return self.notes + (self.paper_notes if compare_paper and self.rows else [])
 
 
 # ---------------------------------------------------------------------------------------------- layout

@@ -25,15 +25,28 @@ def render_tables(
     grasp_metric: str = "grasped",
     pair: tuple[str, str] | None = None,
 ) -> str:
+    """The tables of ``build_tables`` as one text. ``fmt``: markdown (``"text"`` is an alias), latex, or csv
+    (one long CSV, a row per cell)."""
+    fmt = check_format(fmt)
+    out = build_tables(records, tables, grasp_metric, pair)
+    return render(out, fmt, compare_paper, empty="No records.")
+
+
+def build_tables(
+    records: pd.DataFrame,
+    tables=("II", "III", "I"),
+    grasp_metric: str = "grasped",
+    pair: tuple[str, str] | None = None,
+    ref: Reference | None = None,
+) -> list[Table]:
     """The requested paper tables, in order; then the in-domain vs OOD view when some policy has both
     kinds of records and Table I and an OOD table were asked for; then the paired view of ``pair = (a, b)``.
-    ``fmt``: markdown (``"text"`` is an alias), latex, or csv (one long CSV, a row per cell)."""
-    fmt = check_format(fmt)
+    Empty when there are no records (and no pair)."""
     tables = check_tables(tables)
-    ref = Reference.load()
+    ref = ref or Reference.load()
     df = with_errors(records)
     if df.empty and pair is None:
-        return render([], fmt, compare_paper, empty="No records.")
+        return []
     builders = {"I": indomain_table, "II": ood_table, "III": lambda r, ref: partial_table(r, ref, grasp_metric)}
     out = [builders[t](df, ref) for t in tables]
     ind = df[df["setting"].isin([s.name for s in indomain_settings()])]
@@ -42,7 +55,7 @@ def render_tables(
         out.append(paired_indomain_ood(df, ref))
     if pair is not None:
         out.append(paired_policies(df, *pair, ref=ref))
-    return render(out, fmt, compare_paper)
+    return out
 
 
 def render_paper(fmt: str = "markdown", tables=("II", "III", "I")) -> str:
@@ -80,10 +93,6 @@ def render(tables: list[Table], fmt: str = "markdown", compare_paper: bool = Fal
     return "\n".join(write(t, compare_paper) for t in tables)
 
 
-def _notes(table: Table, compare_paper: bool) -> list[str]:
-    return table.notes + (table.paper_notes if compare_paper and table.rows else [])
-
-
 def _cells(table: Table, row, compare_paper: bool) -> list[str]:
     return [row.label] + [row.cells[c.key].text(compare_paper) for c in table.columns]
 
@@ -99,7 +108,7 @@ def _markdown(table: Table, compare_paper: bool) -> str:
         for row in table.rows:
             lines.append("| " + " | ".join(s.replace("|", "\\|") for s in _cells(table, row, compare_paper)) + " |")
         lines.append("")
-    lines += [f"- {note}" for note in _notes(table, compare_paper)]
+    lines += [f"- {note}" for note in table.shown_notes(compare_paper)]
     return "\n".join(lines).rstrip("\n") + "\n"
 
 
@@ -130,7 +139,7 @@ def _latex(table: Table, compare_paper: bool) -> str:
         for row in table.rows:
             lines.append(" & ".join(latex_escape(s) for s in _cells(table, row, compare_paper)) + r" \\")
         lines += [r"\hline", r"\end{tabular}"]
-    notes = _notes(table, compare_paper)
+    notes = table.shown_notes(compare_paper)
     if notes:
         lines.append(r"\par\smallskip\footnotesize " + r" \par ".join(latex_escape(n) for n in notes))
     lines.append(r"\end{table}")
