@@ -4,7 +4,8 @@
     results/<run>/records.jsonl   one JSON object per finished episode, appended and fsynced one at a time
     results/<run>/records.parquet the same records as a tidy table (rewritten when the run ends)
     results/<run>/records.csv     the same, for spreadsheets
-    results/<run>/videos/         one mp4 per episode with --video
+    results/<run>/frames/         each episode's first overhead frame, a small JPEG written as it starts
+    results/<run>/videos/         one H.264 mp4 per episode with --video
 
 A killed run leaves at most one partial last line in records.jsonl; it is ignored (and cut off before the
 next append), and the episode it belonged to runs again. An episode is recorded at most once.
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 from pathlib import Path
 
 import pandas as pd
@@ -29,6 +31,8 @@ REQUIRED_COLUMNS = ("run_id", "policy", "setting", "episode_id", "target", "succ
 BOOL_COLUMNS = ("success", "grasped", "consecutive_grasp")
 STR_COLUMNS = ("run_id", "policy", "setting", "episode_id", "target", "error")
 DEDUP_KEY = ["policy", "episode_id"]
+FRAMES_DIR = "frames"
+VIDEOS_DIR = "videos"
 
 
 class RunError(OodBenchError):
@@ -68,6 +72,21 @@ def read_records(path: Path) -> list[dict]:
     return records
 
 
+def episode_stem(episode_id: str) -> str:
+    """An episode's file name stem in a run folder: ``single/pear/004`` -> ``single__pear__004``."""
+    return episode_id.replace("/", "__")
+
+
+def frame_path(folder: Path, episode_id: str) -> Path:
+    """The first overhead frame of an episode of the run in ``folder`` (JPEG)."""
+    return Path(folder) / FRAMES_DIR / f"{episode_stem(episode_id)}.jpg"
+
+
+def video_path(folder: Path, episode_id: str) -> Path:
+    """The video of an episode of the run in ``folder`` (H.264 mp4, written with ``--video``)."""
+    return Path(folder) / VIDEOS_DIR / f"{episode_stem(episode_id)}.mp4"
+
+
 class RunStore:
     """Append-only record store of one run folder."""
 
@@ -90,6 +109,8 @@ class RunStore:
         if overwrite and self.folder.exists():
             for name in (RECORDS_FILE, RUN_FILE, "records.parquet", "records.csv"):
                 (self.folder / name).unlink(missing_ok=True)
+            for name in (FRAMES_DIR, VIDEOS_DIR):
+                shutil.rmtree(self.folder / name, ignore_errors=True)
         existing = self.read_meta()
         if existing is not None:
             for key in identity_keys:
@@ -100,11 +121,21 @@ class RunStore:
             raise RunError(f"{self.folder} has records but no {RUN_FILE}; use another --run-name or --overwrite")
         self.folder.mkdir(parents=True, exist_ok=True)
         if existing is None:
-            tmp = self.run_path.with_suffix(".tmp")
-            tmp.write_text(json.dumps(meta, indent=1, default=str))
-            os.replace(tmp, self.run_path)
+            self._write_meta(meta)
         self._truncate_partial_line()
         return read_records(self.records_path)
+
+    def add_session(self, session: dict) -> None:
+        """Append one invocation of the run (started, wall seconds, episodes run, workers) to run.json's
+        ``sessions``: a resumed run has several, and its wall time is their sum."""
+        meta = self.read_meta() or {}
+        meta["sessions"] = [*meta.get("sessions", []), session]
+        self._write_meta(meta)
+
+    def _write_meta(self, meta: dict) -> None:
+        tmp = self.run_path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(meta, indent=1, default=str))
+        os.replace(tmp, self.run_path)
 
     def _truncate_partial_line(self):
         if not self.records_path.exists():

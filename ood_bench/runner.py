@@ -24,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import paths, protocol
-from .records import RunError, RunStore
+from . import paths, preview, protocol
+from .records import RunError, RunStore, frame_path, video_path
 from .suites import Episode
 
 
@@ -86,7 +86,8 @@ def check_action(action) -> np.ndarray:
 
 
 class EpisodeVideo:
-    """mp4 of the overhead camera as the policy saw it, with the prompt and the step's grasp / lift state."""
+    """H.264 mp4 (plays in browsers) of the overhead camera as the policy saw it, with the prompt and the
+    step's grasp / lift state; encoded by imageio-ffmpeg's ffmpeg."""
 
     def __init__(self, path: Path, fps: int = 3):
         import cv2
@@ -98,22 +99,27 @@ class EpisodeVideo:
         self.fps = fps
 
     def add(self, rgb: np.ndarray, prompt: str, step: int, info: dict | None):
+        import imageio_ffmpeg
+
         cv2 = self.cv2
-        frame = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2BGR)
+        frame = np.array(rgb, dtype=np.uint8, order="C")  # a copy: the text is drawn on it
         if self.writer is None:
             h, w = frame.shape[:2]
-            self.writer = cv2.VideoWriter(str(self.path), cv2.VideoWriter_fourcc(*"mp4v"), self.fps, (w, h))
+            self.writer = imageio_ffmpeg.write_frames(str(self.path), (w, h), fps=self.fps, codec="libx264",
+                                                      pix_fmt_out="yuv420p", quality=None, ffmpeg_log_level="error",
+                                                      output_params=["-crf", "23", "-preset", "veryfast"])
+            self.writer.send(None)  # start ffmpeg
         state = "" if info is None else (f"grasped {'yes' if info['is_grasped'] else 'no'}  "
                                          f"lifted {'yes' if info['lifted_object'] else 'no'}  "
                                          f"success {'yes' if info['success'] else 'no'}")
         for text, y in ((prompt, 28), (f"step {step}  {state}", frame.shape[0] - 14)):
             cv2.putText(frame, text, (10, y), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (0, 0, 0), 4, cv2.LINE_AA)
             cv2.putText(frame, text, (10, y), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (255, 255, 255), 1, cv2.LINE_AA)
-        self.writer.write(frame)
+        self.writer.send(frame)
 
     def close(self):
         if self.writer is not None:
-            self.writer.release()
+            self.writer.close()
 
 
 def _info_scalars(info: dict) -> dict:
@@ -125,17 +131,29 @@ def _info_scalars(info: dict) -> dict:
     return out
 
 
-def rollout(env, policy, episode: Episode, max_steps: int | None = None, video_dir: Path | None = None) -> dict:
+def first_frame(env, obs) -> np.ndarray:
+    """The episode's first overhead frame: the observation's image, or rendered once when the env's
+    observation has none (a state-only ``obs_mode``)."""
+    if isinstance(obs, dict) and obs.get("sensor_data"):
+        return env.overhead_rgb(obs)
+    return np.asarray(env.render_rgb_array()[0].cpu())
+
+
+def rollout(env, policy, episode: Episode, max_steps: int | None = None, video: Path | None = None,
+            frame: Path | None = None) -> dict:
     """Run one episode (``max_steps`` control steps, by default the benchmark's horizon); returns its outcome
-    fields (success, grasped, ..., steps, seconds, error)."""
+    fields (success, grasped, ..., steps, seconds, error). Writes the first overhead frame to ``frame``
+    (a small JPEG) and the episode's video to ``video`` when given."""
     max_steps = protocol.horizon() if max_steps is None else max_steps
     start = time.perf_counter()
     outcome = dict(success=False, grasped=False, consecutive_grasp=False, lifted=False, n_lift_significant=0,
                    steps=0, error="")
-    video = EpisodeVideo(video_dir / (episode.id.replace("/", "__") + ".mp4")) if video_dir else None
+    video = EpisodeVideo(video) if video else None
     try:
         obs, info = env.reset(options={"episode": episode.spec})
         info = _info_scalars(info)
+        if frame:
+            preview.save_thumbnail(frame, first_frame(env, obs))
         rgb = env.overhead_rgb(obs)
         if video:
             video.add(rgb, episode.prompt, 0, None)
@@ -204,8 +222,8 @@ def _init_worker(policy_name, checkpoint, overrides):
     _WORKER["env"], _WORKER["policy"] = _build(policy_name, checkpoint, overrides)
 
 
-def _worker_rollout(episode: Episode, max_steps: int, video_dir):
-    outcome = rollout(_WORKER["env"], _WORKER["policy"], episode, max_steps, video_dir)
+def _worker_rollout(episode: Episode, max_steps: int, video: Path | None, frame: Path):
+    outcome = rollout(_WORKER["env"], _WORKER["policy"], episode, max_steps, video, frame)
     if outcome["error"].startswith("simulator:"):  # a broken scene: start the next episode from a new env
         _WORKER["env"].close()
         _WORKER["env"], _ = _build(*_WORKER["args"])
@@ -264,12 +282,17 @@ def run(config: RunConfig, log=print) -> RunSummary:
     existing = store.open(meta, overwrite=config.overwrite)
     done = {r["episode_id"] for r in existing}
     pending = [e for e in config.episodes if e.id not in done]
-    video_dir = config.folder / "videos" if config.video else None
     versions = meta["versions"]
     backend = _render_backend()
     successes = sum(bool(r.get("success")) for r in existing if r["episode_id"] in {e.id for e in config.episodes})
     errors = 0
     started = time.perf_counter()
+    started_at = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    ran = 0
+
+    def media(episode: Episode) -> tuple[Path | None, Path]:
+        return (video_path(config.folder, episode.id) if config.video else None,
+                frame_path(config.folder, episode.id))
 
     def record_of(episode: Episode, outcome: dict) -> dict:
         return dict(run_id=run_id, policy=config.policy, policy_config=policy_config, **episode.labels(),
@@ -288,8 +311,9 @@ def run(config: RunConfig, log=print) -> RunSummary:
             if pending:
                 try:
                     for episode in pending:
-                        outcome = rollout(env, policy, episode, config.max_steps, video_dir)
+                        outcome = rollout(env, policy, episode, config.max_steps, *media(episode))
                         store.append(record_of(episode, outcome))
+                        ran += 1
                         successes += outcome["success"]
                         errors += bool(outcome["error"])
                         _advance(bar, successes, log, episode, outcome)
@@ -305,10 +329,11 @@ def run(config: RunConfig, log=print) -> RunSummary:
             ctx = multiprocessing.get_context("spawn")
             with ProcessPoolExecutor(max_workers=config.workers, mp_context=ctx, initializer=_init_worker,
                                      initargs=(config.policy, config.checkpoint, config.policy_overrides)) as pool:
-                futures = [pool.submit(_worker_rollout, e, config.max_steps, video_dir) for e in pending]
+                futures = [pool.submit(_worker_rollout, e, config.max_steps, *media(e)) for e in pending]
                 for future in as_completed(futures):
                     episode_id, outcome = future.result()
                     store.append(record_of(by_id[episode_id], outcome))
+                    ran += 1
                     successes += outcome["success"]
                     errors += bool(outcome["error"])
                     _advance(bar, successes, log, by_id[episode_id], outcome)
@@ -316,6 +341,9 @@ def run(config: RunConfig, log=print) -> RunSummary:
         if bar is not None:
             bar.close()
         store.finalize(order=[e.id for e in config.episodes])
+        if pending:
+            store.add_session(dict(started=started_at, seconds=round(time.perf_counter() - started, 1),
+                                   episodes=ran, workers=config.workers))
     return RunSummary(config.folder, len(config.episodes), len(config.episodes) - len(pending), len(pending),
                       successes, errors, time.perf_counter() - started)
 

@@ -48,6 +48,22 @@ def test_clean_run_records_every_field(clean_run):
             assert key in r, key
         assert r["policy"] == "scripted" and r["error"] == "" and r["steps"] == 80
     assert (clean_run / "records.parquet").exists() and (clean_run / "run.json").exists()
+    session, = json.loads((clean_run / "run.json").read_text())["sessions"]
+    assert session["episodes"] == len(SLICE) and session["workers"] == 1 and session["seconds"] > 0
+
+
+def test_first_frames_are_kept_as_the_run_goes(clean_run, env):
+    import cv2
+
+    from ood_bench import suites
+    from ood_bench.records import frame_path
+
+    for episode_id in SLICE:
+        frame = cv2.imread(str(frame_path(clean_run, episode_id)))[..., ::-1]
+        assert frame.shape == (256, 320, 3)
+        obs, _ = env.reset(options={"episode": suites.find_episode(episode_id).spec})
+        expected = cv2.resize(env.overhead_rgb(obs), (320, 256), interpolation=cv2.INTER_AREA)
+        assert abs(frame.astype(int) - expected).mean() < 3  # the same picture, up to JPEG's loss
 
 
 def test_killed_run_resumes_without_duplicates_or_losses(tmp_path, clean_run):
@@ -152,6 +168,26 @@ def test_video_shows_every_step(tmp_path):
             break
         frames.append(frame)
     assert len(frames) == 5 and frames[0].shape == (512, 640, 3)  # the first observation and one per step
+    fourcc = int(capture.get(cv2.CAP_PROP_FOURCC)).to_bytes(4, "little").decode()
+    assert fourcc in ("avc1", "h264"), fourcc  # H.264: browsers play it (the report's episode browser)
+
+
+def test_first_frame_of_a_state_only_env_is_rendered(env):
+    from ood_bench import suites
+    from ood_bench.env import PickEnv
+    from ood_bench.runner import first_frame
+
+    spec = suites.find_episode("single/pear/004").spec
+    obs, _ = env.reset(options={"episode": spec})
+    state_only = PickEnv(obs_mode="state_dict")
+    try:
+        state_obs, _ = state_only.reset(options={"episode": spec})
+        assert "sensor_data" not in state_obs
+        frame = first_frame(state_only, state_obs)
+    finally:
+        state_only.close()
+    assert frame.shape == (512, 640, 3) and frame.dtype.name == "uint8"
+    assert abs(frame.astype(int) - first_frame(env, obs)).mean() < 1
 
 
 def test_preview_writes_the_first_frame(tmp_path):
