@@ -1,4 +1,4 @@
-"""The ``ood-bench`` command: run, table, list, preview, assets, serve.
+"""The ``ood-bench`` command: run, table, report, list, preview, assets, serve.
 
 Bad input (an unknown policy, suite or episode, an argument out of range, a missing asset, a results folder
 of another run: any ``OodBenchError``) gives one line on stderr and exit status 2; ``--debug`` shows the
@@ -88,6 +88,23 @@ def cmd_table(args) -> int:
     text = results.render_tables(records, fmt=args.format, compare_paper=args.compare_paper, tables=tables,
                                  grasp_metric=args.grasp_metric, pair=tuple(args.pair) if args.pair else None)
     print(text)
+    return 0
+
+
+def cmd_report(args) -> int:
+    from .report import build_report
+
+    report = build_report(Path(args.results_dir), Path(args.out), policies=args.policy,
+                          compare_paper=args.compare_paper, grasp_metric=args.grasp_metric)
+    print(f"{report.index}: {report.episodes} episodes of {report.runs} run(s), {len(report.figures)} figures, "
+          f"in {report.seconds:.1f} s")
+    if report.missing_frames:
+        print(f"{len(report.missing_frames)} episode(s) have no first frame (recorded before ood-bench kept them), "
+              f"e.g. {report.missing_frames[0]}", file=sys.stderr)
+    if args.screenshot:
+        from .report.browser import screenshot
+
+        print(screenshot(report.index, Path(args.screenshot)))
     return 0
 
 
@@ -242,6 +259,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--pair", nargs=2, metavar=("POLICY_A", "POLICY_B"), help="paired difference on the same episodes")
     p.add_argument("--policy", nargs="+", help="only these policies")
     p.set_defaults(func=cmd_table)
+
+    p = sub.add_parser("report", help="write the results as a static HTML page with figures and an episode browser")
+    p.add_argument("--results-dir", default=str(paths.results_root()))
+    p.add_argument("--out", default="report", help="folder of the page (default ./report; open its index.html)")
+    p.add_argument("--policy", nargs="+", help="only these policies")
+    p.add_argument("--compare-paper", action="store_true", help="show the paper's published numbers beside ours")
+    p.add_argument("--grasp-metric", default="grasped", choices=["grasped", "consecutive_grasp"])
+    p.add_argument("--screenshot", metavar="PNG", help="also save a screenshot of the page (needs Chromium)")
+    p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("list", help="list suites, policies, env ids or a suite's episodes")
     p.add_argument("what", nargs="?", default="all", choices=["all", "suites", "policies", "envs", "episodes"])

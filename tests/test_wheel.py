@@ -67,3 +67,8 @@ def test_installed_wheel_from_another_project(installed, tmp_path):
     records = [json.loads(line) for line in (folder / "records.jsonl").read_text().splitlines()]
     assert [r["episode_id"] for r in records] == ["single/pear/000"] and records[0]["error"] == ""
     assert "single pear" in run(cli + ["table", "--tables", "II"], project, env)
+    assert (folder / "frames" / "single__pear__000.jpg").is_file()
+    run(cli + ["report"], project, env)  # the page's template ships inside the wheel
+    page = (project / "report" / "index.html").read_text()
+    assert "Table II. OOD success rate" in page and "media/" + folder.name + "/frames/single__pear__000.jpg" in page
+    assert (project / "report" / "figures" / "ood_success.svg").is_file()
