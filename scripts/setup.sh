@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Set up ood-bench on a fresh Debian machine (or any machine with Python >= 3.10 and a Vulkan driver):
 #   - the Vulkan CPU driver (Mesa lavapipe >= 24.3) when running as root on Debian without a GPU driver,
+#   - Chromium (headless: the report's browser test and `ood-bench report --screenshot`), as root on Debian,
 #   - a virtual environment in .venv with the CPU build of torch and ood-bench (editable, with test extras),
 #   - the assets: downloaded from upstream GitHub, or copied from a local mirror when
 #     $OOD_BENCH_ASSET_MIRROR is set, then prepared.
@@ -36,6 +37,20 @@ install_vulkan_driver() {
   fi
 }
 
+install_browser() {
+  if command -v chromium >/dev/null 2>&1; then
+    log "Chromium already installed"
+    return
+  fi
+  if ! command -v apt-get >/dev/null 2>&1 || [ "$(id -u)" != 0 ]; then
+    log "not root or no apt-get: install Chromium for the report's browser test (Debian: apt-get install chromium)"
+    return
+  fi
+  log "installing Chromium (the report's browser test runs it headless)"
+  apt-get update -q
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends chromium fonts-dejavu-core
+}
+
 install_python_packages() {
   if [ ! -x .venv/bin/python ]; then
     log "creating .venv"
@@ -61,6 +76,7 @@ fetch_assets() {
 }
 
 install_vulkan_driver
+install_browser
 install_python_packages
 fetch_assets
 log "done: .venv/bin/ood-bench is ready"
