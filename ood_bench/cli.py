@@ -96,11 +96,11 @@ def cmd_report(args) -> int:
 
     report = build_report(Path(args.results_dir), Path(args.out), policies=args.policy,
                           compare_paper=args.compare_paper, grasp_metric=args.grasp_metric)
-    print(f"{report.index}: {report.episodes} episodes of {report.runs} run(s), {len(report.figures)} figures, "
-          f"in {report.seconds:.1f} s")
+    print(f"{report.index.resolve()}: {report.episodes} episodes of {report.runs} run(s), "
+          f"{len(report.figures)} figures, in {report.seconds:.1f} s")
     if report.missing_frames:
-        print(f"{len(report.missing_frames)} episode(s) have no first frame (recorded before ood-bench kept them), "
-              f"e.g. {report.missing_frames[0]}", file=sys.stderr)
+        print(f"{len(report.missing_frames)} episode(s) have no first frame in their run folder (e.g. "
+              f"{report.missing_frames[0]}); their tiles say so", file=sys.stderr)
     if args.screenshot:
         from .report.browser import screenshot
 

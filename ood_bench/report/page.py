@@ -185,6 +185,7 @@ def _environment():
                              autoescape=True, trim_blocks=True, lstrip_blocks=True,
                              undefined=jinja2.StrictUndefined)
     env.filters["code"] = code
+    env.policies["json.dumps_kwargs"] = {"sort_keys": False}  # a record's fields in the order the runner wrote them
     return env
 
 

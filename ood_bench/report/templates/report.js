@@ -60,7 +60,8 @@
     }
     const table = document.getElementById("episode-record");
     table.replaceChildren();
-    const rows = [["run", episode.run]].concat(Object.entries(record));
+    const rows = Object.entries(record);
+    if (record.run_id !== episode.run) rows.unshift(["run folder", episode.run]);
     for (const [key, value] of rows) {
       const tr = table.insertRow();
       const th = document.createElement("th");
