@@ -235,6 +235,8 @@ def test_the_report_folder_is_replaced_but_nothing_else_is(results, tmp_path):
         build_report(results, foreign)
     with pytest.raises(UsageError, match="is the results folder"):
         build_report(results, results)
+    with pytest.raises(UsageError, match="cannot write the report to .*thesis.tex/page: Not a directory"):
+        build_report(results, foreign / "thesis.tex" / "page")
     assert (foreign / "thesis.tex").read_text() == "keep me"
 
 

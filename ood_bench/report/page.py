@@ -50,7 +50,15 @@ def build_report(results_root: Path, out: Path, policies: list[str] | None = Non
     started = time.perf_counter()
     data = collect(Path(results_root), policies, grasp_metric)
     out = Path(out)
-    _prepare(out, Path(results_root))
+    try:
+        return _write(data, out, Path(results_root), compare_paper, grasp_metric, started)
+    except OSError as err:  # a folder that cannot be written: bad input, not a bug
+        raise UsageError(f"cannot write the report to {out}: {err.strerror or err}") from err
+
+
+def _write(data: ReportData, out: Path, results_root: Path, compare_paper: bool, grasp_metric: str,
+           started: float) -> Report:
+    _prepare(out, results_root)
     ref = Reference.load()
     tables = build_tables(data.records, ("II", "III", "I"), grasp_metric, ref=ref)
     by_key = {t.key: t for t in tables}

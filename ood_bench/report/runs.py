@@ -50,8 +50,10 @@ class Run:
 
     @property
     def episode_seconds(self) -> float:
-        return float(pd.to_numeric(self.records.get("seconds"), errors="coerce").fillna(0).sum()) \
-            if "seconds" in self.records else 0.0
+        """Sum of the episodes' own times (simulation and policy)."""
+        if "seconds" not in self.records:
+            return 0.0
+        return float(pd.to_numeric(self.records["seconds"], errors="coerce").fillna(0).sum())
 
     @property
     def render_backends(self) -> list[str]:
@@ -71,7 +73,6 @@ class ReportData:
     records: pd.DataFrame  # cleaned, one row per (policy, episode)
     runs: list[Run]
     policies: list[str]  # in the tables' order
-    grasp_metric: str = "grasped"
     episodes: list[dict] = field(default_factory=list)  # one per record, for the episode browser
 
 
@@ -100,7 +101,7 @@ def collect(results_root: Path, policies: list[str] | None = None, grasp_metric:
                            group.reset_index(drop=True))
     episodes = [_episode(row, runs[row["run_id"]], grasp_metric)
                 for row in json.loads(records.to_json(orient="records", default_handler=str))]
-    return ReportData(records, list(runs.values()), order, grasp_metric, episodes)
+    return ReportData(records, list(runs.values()), order, episodes)
 
 
 def _run_folders(root: Path) -> dict[str, Path]:
