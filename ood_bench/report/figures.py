@@ -33,6 +33,7 @@ class Group:
     label: str
     cells: dict[str, Cell]
     block: str = ""  # neighbouring groups of another block are set apart by a dashed line
+    missing: str = NO_EPISODES  # written where a policy's cell has no value
 
 
 @dataclass(frozen=True)
@@ -79,7 +80,7 @@ def partial_chart(table: Table) -> Chart:
 
 def indomain_ood_chart(indomain: Table, ood: Table) -> Chart:
     """Each policy in domain (Table I average) and out of domain (Table II total)."""
-    groups = [Group("in-domain\n(Table I average)", _column(indomain, "average")),
+    groups = [Group("in-domain\n(Table I average)", _column(indomain, "average"), missing="not every orientation run"),
               Group("OOD\n(Table II total)", _column(ood, "total"))]
     return Chart("indomain_vs_ood", "In-domain vs OOD success rate", "success rate (lift)", groups,
                  "In-domain = mean of the coke-can orientations (interval only when they have equal n); "
@@ -113,13 +114,13 @@ def draw(chart: Chart, policies: list[str], names: dict[str, str], colours: dict
     for g, group in enumerate(chart.groups):
         empty = all(group.cells.get(p, Cell()).value is None for p in policies)
         if empty:  # one label for the whole group
-            ax.text(g, 0.02, NO_EPISODES, rotation=90, ha="center", va="bottom", fontsize=7, color="0.55")
+            ax.text(g, 0.02, group.missing, rotation=90, ha="center", va="bottom", fontsize=7, color="0.55")
         for p, policy in enumerate(policies):
             centre = g + slot * (p + 0.5 - n_policies / 2)
             cell = group.cells.get(policy, Cell())
             ours_x, bar = (centre - slot * 0.22, slot * 0.5) if compare_paper else (centre, slot * 0.85)
             if not empty:
-                _bar(ax, ours_x, bar, cell, colours[policy], annotate)
+                _bar(ax, ours_x, bar, cell, colours[policy], annotate, group.missing)
             if compare_paper and cell.paper:
                 ax.bar(centre + slot * 0.27, float(cell.paper), slot * 0.4, color=colours[policy], alpha=0.35,
                        hatch="///", edgecolor=colours[policy], linewidth=0.8)
@@ -144,9 +145,9 @@ def draw(chart: Chart, policies: list[str], names: dict[str, str], colours: dict
     return fig
 
 
-def _bar(ax, x: float, width: float, cell: Cell, colour: str, annotate: bool):
+def _bar(ax, x: float, width: float, cell: Cell, colour: str, annotate: bool, missing: str):
     if cell.value is None:
-        ax.text(x, 0.02, NO_EPISODES, rotation=90, ha="center", va="bottom", fontsize=7, color="0.55")
+        ax.text(x, 0.02, missing, rotation=90, ha="center", va="bottom", fontsize=7, color="0.55")
         return
     ax.bar(x, cell.value, width, color=colour)
     top = cell.value

@@ -170,7 +170,7 @@ def _run_view(run: Run) -> dict:
                                    f"{'' if len(sessions) == 1 else 's'} ({'/'.join(map(str, workers))} worker"
                                    f"{'' if workers == [1] else 's'})"))
     else:
-        facts.append(("wall time", "not recorded (a run from before ood-bench kept it)"))
+        facts.append(("wall time", "not recorded (the run is going on, was killed, or predates session records)"))
     facts.append(("episode time", f"{run.episode_seconds:.0f} s in all, {run.episode_seconds / max(n, 1):.1f} s "
                                   f"per episode"))
     facts.append(("max steps", str(meta.get("max_steps", first.get("max_steps", "—")))))
