@@ -26,7 +26,7 @@ from typing import Any
 
 from . import paths
 from .protocol import Protocol
-from .records import RunError, RunStore
+from .records import RunError, RunStore, frame_path, video_path
 from .rollout import make_env, rollout
 from .suites import Episode
 
@@ -89,8 +89,8 @@ def _init_worker(policy_name, checkpoint, overrides, protocol):
     _WORKER["env"], _WORKER["policy"] = _build(policy_name, checkpoint, overrides, protocol)
 
 
-def _worker_rollout(episode: Episode, max_steps: int, video_dir):
-    outcome = rollout(_WORKER["env"], _WORKER["policy"], episode, max_steps, video_dir)
+def _worker_rollout(episode: Episode, max_steps: int, video: Path | None, frame: Path):
+    outcome = rollout(_WORKER["env"], _WORKER["policy"], episode, max_steps, video, frame)
     if outcome["error"].startswith("simulator:"):  # a broken scene: start the next episode from a new env
         _WORKER["env"].close()
         _WORKER["env"] = make_env(_WORKER["args"][3])
@@ -196,12 +196,16 @@ def run(config: RunConfig, log=print) -> RunSummary:
     existing = store.open(meta, identity_keys=("policy", "suite", "selection", "protocol"), overwrite=config.overwrite)
     done = {r["episode_id"] for r in existing}
     pending = [e for e in config.episodes if e.id not in done]
-    video_dir = folder / "videos" if config.video else None
     versions = meta["versions"]
     backend = _render_backend()
     successes = sum(bool(r.get("success")) for r in existing if r["episode_id"] in {e.id for e in config.episodes})
     errors = 0
     started = time.perf_counter()
+    started_at = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    ran = 0
+
+    def media(episode: Episode) -> tuple[Path | None, Path]:
+        return (video_path(folder, episode.id) if config.video else None, frame_path(folder, episode.id))
 
     def record_of(episode: Episode, outcome: dict) -> dict[str, Any]:
         return dict(run_id=run_id, **about_policy, **episode.labels(),
@@ -221,8 +225,9 @@ def run(config: RunConfig, log=print) -> RunSummary:
             if pending:
                 try:
                     for episode in pending:
-                        outcome = rollout(env, policy, episode, max_steps, video_dir)
+                        outcome = rollout(env, policy, episode, max_steps, *media(episode))
                         store.append(record_of(episode, outcome))
+                        ran += 1
                         successes += outcome["success"]
                         errors += bool(outcome["error"])
                         _advance(bar, successes, log, episode, outcome)
@@ -239,10 +244,11 @@ def run(config: RunConfig, log=print) -> RunSummary:
             with ProcessPoolExecutor(max_workers=config.workers, mp_context=ctx, initializer=_init_worker,
                                      initargs=(config.policy, config.checkpoint, config.policy_overrides,
                                                protocol)) as pool:
-                futures = [pool.submit(_worker_rollout, e, max_steps, video_dir) for e in pending]
+                futures = [pool.submit(_worker_rollout, e, max_steps, *media(e)) for e in pending]
                 for future in as_completed(futures):
                     episode_id, outcome = future.result()
                     store.append(record_of(by_id[episode_id], outcome))
+                    ran += 1
                     successes += outcome["success"]
                     errors += bool(outcome["error"])
                     _advance(bar, successes, log, by_id[episode_id], outcome)
@@ -250,6 +256,9 @@ def run(config: RunConfig, log=print) -> RunSummary:
         if bar is not None:
             bar.close()
         store.finalize(order=[e.id for e in config.episodes])
+        if pending:
+            store.add_session(dict(started=started_at, seconds=round(time.perf_counter() - started, 1),
+                                   episodes=ran, workers=config.workers))
     return RunSummary(folder, len(config.episodes), len(config.episodes) - len(pending), len(pending),
                       successes, errors, time.perf_counter() - started)
 

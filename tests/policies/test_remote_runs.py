@@ -23,7 +23,7 @@ class _StandInEnv:
         pass
 
 
-def _stand_in_rollout(env, policy, episode, max_steps=None, video_dir=None):
+def _stand_in_rollout(env, policy, episode, max_steps=None, video=None, frame=None):
     """One reset and one step of the policy; success when its gripper value is positive."""
     policy.reset(episode.prompt)
     action = policy.act({"rgb": np.zeros((4, 4, 3), np.uint8), "instruction": episode.prompt, "step": 0})
