@@ -36,16 +36,24 @@ REVLA = [
 ]
 
 
-def write_run(root, name, policy, records, video_for=()):
+BENCHMARK_PROTOCOL = dict(sim_freq=513, control_freq=3, max_episode_steps=80)
+
+
+def write_run(root, name, policy, records, video_for=(), protocol=BENCHMARK_PROTOCOL, display_name=None, address=None):
+    """A run folder as the runner writes it (run.json with the policy and its protocol, records, frames)."""
     store = RunStore(root / name)
-    meta = dict(run_id=name, policy=policy, suite="all", selection={}, episodes=[r["episode_id"] for r in records],
+    about_policy = dict(policy=policy, policy_display_name=display_name or R.Reference.load().name(policy),
+                        policy_address=address)
+    meta = dict(run_id=name, **about_policy, suite="all", selection={}, episodes=[r["episode_id"] for r in records],
                 policy_config={"name": policy, "checkpoint": f"hub/{policy}", "unnorm_key": "fractal20220817_data"},
-                max_steps=80, versions={"python": "3.11.7", "sapien": "3.0.3", "torch": None})
+                protocol=protocol, max_steps=protocol["max_episode_steps"],
+                versions={"python": "3.11.7", "sapien": "3.0.3", "torch": None})
     store.open(meta)
     rng = np.random.default_rng(0)
     for r in records:
-        r = {**r, "run_id": name, "render_backend": "sapien 3.0.3 render on cpu", "traceback": "Traceback: boom"
-             if r["error"] else None}
+        r = {**r, **about_policy, "run_id": name, "render_backend": "sapien 3.0.3 render on cpu",
+             "sim_freq": protocol["sim_freq"], "control_freq": protocol["control_freq"],
+             "max_steps": protocol["max_episode_steps"], "traceback": "Traceback: boom" if r["error"] else None}
         store.append(r)
         save_thumbnail(frame_path(store.folder, r["episode_id"]), rng.integers(0, 255, (512, 640, 3), dtype=np.uint8))
         if r["episode_id"] in video_for:
@@ -135,8 +143,9 @@ def test_the_page_has_the_tables_figures_episodes_and_runs(results, tmp_path):
     assert page.options("suite") == ["", "horizontal", "vertical", "standing", "single", "distractor"]
     assert page.options("policy") == ["", "openvla", "revla-ds-gradual"]
     assert page.options("outcome") == ["", "success", "grasp", "failure", "error"]
-    # the run summary: wall time, config, versions and each error with its reason
+    # the run summary: wall time, protocol, config, versions and each error with its reason
     assert "123 s in 1 session (2 workers)" in text and "hub/openvla" in text and "not installed" in text
+    assert "protocol 513 Hz sim, 3 Hz control, 80 steps" in text and "served from" not in text
     assert "policy: RuntimeError: model exploded" in text and "Traceback: boom" in text
 
 
@@ -156,6 +165,40 @@ def test_episode_media_are_linked_and_listed_for_the_script(results, tmp_path):
     assert with_video[0]["video"] == "media/openvla__all/videos/single__pear__000.mp4"
     script = next(body for attrs, body in page.scripts if not attrs)
     assert "fetch(" not in script and "http" not in script  # nothing from the network
+
+
+def test_a_served_policy_is_shown_as_itself_with_its_protocol(results, tmp_path):
+    """A run through remote:// is the served policy's (recorded under its name, display name and protocol, the
+    address a field of its own): the report shows it so, even with no YAML of that policy on this side."""
+    address = "remote://gpu-box:8765"
+    served = [rec("counting-a", "single/pear/000", True), rec("counting-a", "single/pear/001", False)]
+    write_run(results, "counting-a__single", "counting-a", served, display_name="Counting A", address=address,
+              protocol=dict(sim_freq=501, control_freq=3, max_episode_steps=60))
+    report = build_report(results, tmp_path / "report")
+    page = page_of(report)
+    (data,) = [json.loads(body) for attrs, body in page.scripts if attrs.get("id") == "episode-data"]
+    assert data["names"]["counting-a"] == "Counting A"
+    assert page.options("policy") == ["", "openvla", "revla-ds-gradual", "counting-a"]
+    html = report.index.read_text()
+    tables = section_text(html, "tables")
+    assert "Counting A 0.500 [0.09, 0.91] n=2" in tables and "remote://" not in tables
+    runs = run_summaries(html)
+    assert f"served from {address}" in runs["counting-a__single"]
+    assert "protocol 501 Hz sim, 3 Hz control, 60 steps" in runs["counting-a__single"]
+    assert "protocol 513 Hz sim, 3 Hz control, 80 steps" in runs["openvla__all"]
+    assert "served from" not in runs["openvla__all"]
+
+
+def run_summaries(html: str) -> dict[str, str]:
+    """Each run's summary on the page, by run id: its text up to its software versions, white space folded."""
+    blocks = section_text(html, "runs", folded=False).split('<details class="run" id="run-')[1:]
+    return {b.split('"', 1)[0]: Elements(b.split("<h4>Software versions", 1)[0]).all_text() for b in blocks}
+
+
+def section_text(html: str, section_id: str, folded: bool = True) -> str:
+    """The text of the page's ``<section id=...>``, white space folded (or its HTML, ``folded=False``)."""
+    body = html.split(f'<section id="{section_id}">', 1)[1].split("</section>", 1)[0]
+    return Elements(body).all_text().strip() if folded else body
 
 
 def test_compare_paper_puts_the_published_values_beside_ours(results, tmp_path):

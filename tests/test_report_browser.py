@@ -80,6 +80,8 @@ def test_tables_figures_and_episode_grid_are_shown(page):
     assert page.evaluate("document.getElementById('episode-count').textContent") == "3 of 3 episodes"
     runs = page.evaluate("document.getElementById('runs').innerText")
     assert "model exploded" in runs and "sapien 3.0.3" in runs and "wall time" in runs
+    # each run's protocol: the benchmark's, and the failing run's with its --max-steps
+    assert "513 Hz sim, 3 Hz control, 80 steps" in runs and "513 Hz sim, 3 Hz control, 4 steps" in runs
 
 
 def test_filters_show_only_the_matching_episodes(page):

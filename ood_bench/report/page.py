@@ -24,6 +24,7 @@ import yaml
 
 from .. import suites
 from ..errors import UsageError
+from ..protocol import Protocol, ProtocolError
 from ..results import GRASP_METRICS, Reference, build_tables
 from ..results.paper import CITATION
 from . import figures
@@ -159,7 +160,11 @@ def _run_view(run: Run) -> dict:
     versions = meta.get("versions") or first.get("versions") or {}
     sessions = meta.get("sessions") or []
     n = len(run.records)
-    facts = [("policy", meta.get("policy") or first.get("policy", "")), ("suite", meta.get("suite", "—"))]
+    facts = [("policy", meta.get("policy") or first.get("policy", ""))]
+    address = meta.get("policy_address") or first.get("policy_address")
+    if address:  # a served policy's run: recorded as that policy, the address beside it
+        facts.append(("served from", str(address)))
+    facts.append(("suite", meta.get("suite", "—")))
     if meta.get("selection"):
         facts.append(("selection", json.dumps(meta["selection"])))
     facts.append(("checkpoint", str(config.get("checkpoint") or "none")))
@@ -173,11 +178,27 @@ def _run_view(run: Run) -> dict:
         facts.append(("wall time", "not recorded (the run is going on, was killed, or predates session records)"))
     facts.append(("episode time", f"{run.episode_seconds:.0f} s in all, {run.episode_seconds / max(n, 1):.1f} s "
                                   f"per episode"))
-    facts.append(("max steps", str(meta.get("max_steps", first.get("max_steps", "—")))))
+    facts.append(("protocol", _protocol_label(meta, first)))
     facts.append(("render backend", "; ".join(run.render_backends) or "—"))
     return dict(id=run.id, policy=meta.get("policy") or first.get("policy"), recorded=n,
                 planned=len(meta.get("episodes") or []), errors=run.errors, facts=facts, versions=versions,
                 config=yaml.safe_dump(config, sort_keys=False, allow_unicode=True).strip() or "{}")
+
+
+def _protocol_label(meta: dict, first: dict) -> str:
+    """The protocol the run's episodes ran under (physics and control frequency, steps), as run.json states it,
+    else as its records do; a run from before protocols were recorded says so."""
+    stated = meta.get("protocol")
+    in_record = dict(sim_freq=first.get("sim_freq"), control_freq=first.get("control_freq"),
+                     max_episode_steps=first.get("max_steps"))
+    if stated is None and all(isinstance(v, (int, float)) and v == v for v in in_record.values()):  # no NaN
+        stated = {k: int(v) for k, v in in_record.items()}
+    if stated is None:
+        return "not recorded (the run predates protocols in run.json)"
+    try:
+        return Protocol.from_mapping(stated, source=f"run {meta.get('run_id', '')} protocol").label()
+    except ProtocolError:
+        return json.dumps(stated)
 
 
 def _environment():
