@@ -1,4 +1,4 @@
-"""The ``ood-bench`` command: run, table, list, preview, assets, serve.
+"""The ``ood-bench`` command: run, table, report, list, preview, assets, serve.
 
 Bad input (an unknown policy, suite or episode, an argument out of range, a missing asset, a results folder
 of another run: any ``OodBenchError``) gives one line on stderr and exit status 2; ``--debug`` shows the
@@ -120,6 +120,23 @@ def cmd_table(args) -> int:
     return 0
 
 
+def cmd_report(args) -> int:
+    from .report import build_report
+
+    report = build_report(Path(args.results_dir), Path(args.out), policies=args.policy,
+                          compare_paper=args.compare_paper, grasp_metric=args.grasp_metric)
+    print(f"{report.index.resolve()}: {report.episodes} episodes of {report.runs} run(s), "
+          f"{len(report.figures)} figures, in {report.seconds:.1f} s")
+    if report.missing_frames:
+        print(f"{len(report.missing_frames)} episode(s) have no first frame in their run folder (e.g. "
+              f"{report.missing_frames[0]}); their tiles say so", file=sys.stderr)
+    if args.screenshot:
+        from .report.browser import screenshot
+
+        print(screenshot(report.index, Path(args.screenshot)))
+    return 0
+
+
 def cmd_list(args) -> int:
     from .policies import list_policies, load_policy_config
     from .registration import ENV_IDS
@@ -214,42 +231,26 @@ class Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"ood-bench: error: {self.prog}: {' '.join(message.split())} (see --help)\n")
 
 
-def _integer(low: int, high: int | None = None, what: str = "an integer"):
-    def parse(text: str) -> int:
+def _number(kind: type, accepts, what: str):
+    """An argparse type: ``kind(text)`` (int or float) that ``accepts(value)``, else "expected WHAT"."""
+
+    def parse(text: str):
         try:
-            value = int(text)
+            value = kind(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
-        if value < low or (high is not None and value > high):
+        if not accepts(value):  # NaN is refused too
             raise argparse.ArgumentTypeError(f"expected {what}, got {value}")
         return value
 
     return parse
 
 
-positive_int = _integer(1, what="a positive integer")
-non_negative_int = _integer(0, what="an integer >= 0")
-port_number = _integer(0, 65535, what="a port number from 0 to 65535 (0 picks a free port)")
-
-
-def non_negative_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}") from None
-    if not value >= 0:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text}")
-    return value
-
-
-def positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text}")
-    return value
+positive_int = _number(int, lambda v: v >= 1, "a positive integer")
+non_negative_int = _number(int, lambda v: v >= 0, "an integer >= 0")
+port_number = _number(int, lambda v: 0 <= v <= 65535, "a port number from 0 to 65535 (0 picks a free port)")
+positive_float = _number(float, lambda v: v > 0, "a positive number")
+non_negative_float = _number(float, lambda v: v >= 0, "a number >= 0")
 
 
 def _selection_arguments(p, default_suite: str):
@@ -322,6 +323,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--pair", nargs=2, metavar=("POLICY_A", "POLICY_B"), help="paired difference on the same episodes")
     p.add_argument("--policy", nargs="+", help="only these policies")
     p.set_defaults(func=cmd_table)
+
+    p = sub.add_parser("report", help="write the results as a static HTML page with figures and an episode browser")
+    p.add_argument("--results-dir", default=str(paths.results_root()))
+    p.add_argument("--out", default="report", help="folder of the page (default ./report; open its index.html)")
+    p.add_argument("--policy", nargs="+", help="only these policies")
+    p.add_argument("--compare-paper", action="store_true", help="show the paper's published numbers beside ours")
+    p.add_argument("--grasp-metric", default="grasped", choices=["grasped", "consecutive_grasp"])
+    p.add_argument("--screenshot", metavar="PNG", help="also save a screenshot of the page (needs Chromium)")
+    p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("list", help="list suites, policies, env ids or a suite's episodes")
     p.add_argument("what", nargs="?", default="all", choices=["all", "suites", "policies", "envs", "episodes"])

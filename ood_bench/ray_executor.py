@@ -5,8 +5,8 @@ process does (``workers.EpisodeWorker``), and runs one episode at a time; this p
 episode in flight per actor and writes every record as its result comes back, so the records, the resume rule
 (episodes already recorded are skipped) and the failure isolation (a policy or simulator error fails its
 episode, recorded) are those of a local run. An actor that dies (its node lost, a crash) is replaced and its
-episode run again once on the new actor; if that one dies too the episode is recorded as failed. Videos are
-written on the actor's node and sent back to the run folder.
+episode run again once on the new actor; if that one dies too the episode is recorded as failed. An episode's
+first frame and video are written on the actor's node and sent back into the run folder.
 
 The policy is either built by every env actor, or, with ``serve_policy``, built once in a policy actor with
 ``policy_gpus`` GPUs that serves every env actor over the policy protocol (``ood-bench serve`` inside the actor,
@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import os
 import secrets
+import shutil
 import tempfile
 from collections import deque
 from collections.abc import Iterable, Iterator
@@ -26,12 +27,12 @@ from pathlib import Path
 
 from .policies.batching import DEFAULT_MAX_WAIT_MS
 from .records import RunError
-from .rollout import failed_outcome, video_name
+from .rollout import failed_outcome
 from .suites import Episode
 from .workers import EpisodeWorker, WorkerSpec
 
 RAY_FIX = "install it with: pip install 'ood-bench[ray]'"
-LOCAL_OBJECT_STORE_BYTES = 256 * 2**20  # episodes send records and small videos back, not frames
+LOCAL_OBJECT_STORE_BYTES = 256 * 2**20  # episodes send back records, a small JPEG and a video at most
 
 
 @dataclass(frozen=True)
@@ -46,24 +47,39 @@ class RayOptions:
 
 
 class RayEnvActor(EpisodeWorker):
-    """An ``EpisodeWorker`` in a Ray actor: its video goes back to the driver as bytes."""
+    """An ``EpisodeWorker`` in a Ray actor: its episodes' first frames and videos are written on its node, in a
+    folder of its own, and go back to the driver as bytes."""
 
     def __init__(self, spec: WorkerSpec) -> None:
-        self._video_dir = Path(tempfile.mkdtemp(prefix="ood-bench-video-")) if spec.video_dir else None
-        super().__init__(replace(spec, video_dir=self._video_dir), single_thread=True)
+        self._media_folder = Path(tempfile.mkdtemp(prefix="ood-bench-media-")) if spec.run_folder else None
+        super().__init__(replace(spec, run_folder=self._media_folder), single_thread=True)
 
     def ready(self) -> bool:
         return True
 
-    def run_episode(self, episode: Episode) -> tuple[str, dict, bytes | None]:
+    def run_episode(self, episode: Episode) -> tuple[str, dict, dict[str, bytes]]:
+        """(episode id, outcome, {"video" / "frame": the file's bytes, for those written})."""
         episode_id, outcome = self.run(episode)
-        video = None
-        if self._video_dir is not None:
-            path = self._video_dir / video_name(episode)
-            if path.exists():
-                video = path.read_bytes()
+        media = {}
+        for kind, path in zip(("video", "frame"), self.spec.media(episode)):
+            if path is not None and path.exists():
+                media[kind] = path.read_bytes()
                 path.unlink()
-        return episode_id, outcome, video
+        return episode_id, outcome, media
+
+    def close(self) -> None:
+        try:
+            super().close()
+        finally:
+            if self._media_folder is not None:
+                shutil.rmtree(self._media_folder, ignore_errors=True)
+
+
+def _write_atomically(path: Path, data: bytes) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_bytes(data)
+    os.replace(tmp, path)
 
 
 def _import_ray():
@@ -84,7 +100,7 @@ class RayExecutor:
     def __init__(self, spec: WorkerSpec, options: RayOptions | None, workers: int | None, pending: int) -> None:
         self.ray = ray = _import_ray()
         self.options = options = options or RayOptions()
-        self.video_dir = spec.video_dir
+        self.spec = spec
         os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
         try:
             if options.address:
@@ -100,8 +116,12 @@ class RayExecutor:
         try:
             cpus = float(ray.cluster_resources().get("CPU", 0))
             free = cpus - (options.policy_cpus if options.serve_policy else 0.0)
+            if workers and workers * options.cpus_per_env > free:  # the actors would wait for CPUs forever
+                raise RunError(f"--workers {workers} with --cpus-per-env {options.cpus_per_env:g} needs "
+                               f"{workers * options.cpus_per_env:g} CPUs; the Ray cluster has {free:g} for env actors")
             count = workers or max(1, int(free // options.cpus_per_env))
             count = max(1, min(count, pending))
+            self.parallel = count
             self.env_spec = self._serve_policy(spec, count) if options.serve_policy else spec
             self.actor_class = ray.remote(num_cpus=options.cpus_per_env)(RayEnvActor)
             self.actors = [self._start_actor() for _ in range(count)]
@@ -152,7 +172,7 @@ class RayExecutor:
             (ref,), _ = ray.wait(list(in_flight), num_returns=1)
             actor, episode, attempt = in_flight.pop(ref)
             try:
-                episode_id, outcome, video = ray.get(ref)
+                episode_id, outcome, media = ray.get(ref)
             except ray.exceptions.RayActorError as exc:  # the actor is gone: replace it
                 self.actors.remove(actor)
                 actor = self._start_actor()
@@ -160,18 +180,18 @@ class RayExecutor:
                 if attempt == 0:
                     submit(actor, episode, attempt=1)  # once more, on the new actor
                     continue
-                episode_id, video = episode.id, None
+                episode_id, media = episode.id, {}
                 outcome = failed_outcome(f"simulator: the Ray actor running it died twice ({_one_line(exc, 200)})")
             except ray.exceptions.RayTaskError as exc:  # the worker itself failed (rebuilding its env)
                 self.actors.remove(actor)
                 ray.kill(actor)
                 actor = self._start_actor()
                 self.actors.append(actor)
-                episode_id, video = episode.id, None
+                episode_id, media = episode.id, {}
                 outcome = failed_outcome(f"simulator: {_one_line(exc, 300)}")
-            if video is not None and self.video_dir is not None:
-                self.video_dir.mkdir(parents=True, exist_ok=True)
-                (self.video_dir / video_name(episode)).write_bytes(video)
+            for kind, path in zip(("video", "frame"), self.spec.media(episode)):
+                if path is not None and kind in media:
+                    _write_atomically(path, media[kind])
             if queue:
                 submit(actor, queue.popleft())
             yield episode_id, outcome

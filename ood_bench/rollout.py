@@ -4,10 +4,12 @@
 SIMPLER's value of ``success`` at the last step, whether the target was ever grasped (and ever grasped for 5
 consecutive steps), whether it was lifted at the last step and the count of significantly-lifted steps. A
 policy that raises, returns NaN or a wrong-shaped action fails the episode with the reason in ``error``
-(``policy: ...``); a simulator failure is recorded as ``simulator: ...`` with its traceback.
+(``policy: ...``); a simulator failure is recorded as ``simulator: ...`` with its traceback. The episode's
+first frame (a small JPEG) and, when asked, its H.264 video are written as it runs.
 
 Render only what is looked at: an env built with ``STATE_OBS_MODE`` simulates physics only, and the policy's
-observation then has no ``rgb``; the physics, and so every outcome, is the same as with the image rendered.
+observation then has no ``rgb``; the physics, and so every outcome, is the same as with the image rendered. Such
+an env renders the first frame once, on demand (``overhead_frame``), and a video needs the image observation.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .preview import save_thumbnail
 from .protocol import Protocol, horizon
 from .suites import Episode
 
@@ -63,7 +66,8 @@ def check_action(action) -> np.ndarray:
 
 
 class EpisodeVideo:
-    """mp4 of the overhead camera as the policy saw it, with the prompt and the step's grasp / lift state."""
+    """H.264 mp4 (plays in browsers) of the overhead camera as the policy saw it, with the prompt and the
+    step's grasp / lift state; encoded by imageio-ffmpeg's ffmpeg."""
 
     def __init__(self, path: Path, fps: int):
         import cv2
@@ -75,22 +79,27 @@ class EpisodeVideo:
         self.fps = fps
 
     def add(self, rgb: np.ndarray, prompt: str, step: int, info: dict | None):
+        import imageio_ffmpeg
+
         cv2 = self.cv2
-        frame = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2BGR)
+        frame = np.array(rgb, dtype=np.uint8, order="C")  # a copy: the text is drawn on it
         if self.writer is None:
             h, w = frame.shape[:2]
-            self.writer = cv2.VideoWriter(str(self.path), cv2.VideoWriter_fourcc(*"mp4v"), self.fps, (w, h))
+            self.writer = imageio_ffmpeg.write_frames(str(self.path), (w, h), fps=self.fps, codec="libx264",
+                                                      pix_fmt_out="yuv420p", quality=None, ffmpeg_log_level="error",
+                                                      output_params=["-crf", "23", "-preset", "veryfast"])
+            self.writer.send(None)  # start ffmpeg
         state = "" if info is None else (f"grasped {'yes' if info['is_grasped'] else 'no'}  "
                                          f"lifted {'yes' if info['lifted_object'] else 'no'}  "
                                          f"success {'yes' if info['success'] else 'no'}")
         for text, y in ((prompt, 28), (f"step {step}  {state}", frame.shape[0] - 14)):
             cv2.putText(frame, text, (10, y), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (0, 0, 0), 4, cv2.LINE_AA)
             cv2.putText(frame, text, (10, y), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (255, 255, 255), 1, cv2.LINE_AA)
-        self.writer.write(frame)
+        self.writer.send(frame)
 
     def close(self):
         if self.writer is not None:
-            self.writer.release()
+            self.writer.close()
 
 
 def _info_scalars(info: dict) -> dict:
@@ -108,23 +117,30 @@ def failed_outcome(error: str) -> dict:
                 error=error, seconds=0.0)
 
 
-def video_name(episode: Episode) -> str:
-    return episode.id.replace("/", "__") + ".mp4"
+def overhead_frame(env, obs) -> np.ndarray:
+    """The overhead frame of this step: the observation's image, or rendered once when the env's observation has
+    none (a state-only ``obs_mode``)."""
+    rgb = policy_image(env, obs)
+    return rgb if rgb is not None else np.asarray(env.render_rgb_array()[0].cpu())
 
 
-def rollout(env, policy, episode: Episode, max_steps: int | None = None, video_dir: Path | None = None) -> dict:
+def rollout(env, policy, episode: Episode, max_steps: int | None = None, video: Path | None = None,
+            frame: Path | None = None) -> dict:
     """Run one episode of at most ``max_steps`` control steps (by default the benchmark protocol's); returns its
-    outcome fields (success, grasped, ..., steps, seconds, error)."""
+    outcome fields (success, grasped, ..., steps, seconds, error). Writes the first overhead frame to ``frame``
+    (a small JPEG) and the episode's video (at the env's control frequency) to ``video`` when given."""
     max_steps = horizon() if max_steps is None else max_steps
     start = time.perf_counter()
     outcome = failed_outcome("")
-    video = EpisodeVideo(video_dir / video_name(episode), fps=round(env.control_freq)) if video_dir else None
+    video = EpisodeVideo(video, fps=round(env.control_freq)) if video else None
     try:
         obs, info = env.reset(options={"episode": episode.spec})
         info = _info_scalars(info)
         rgb = policy_image(env, obs)
+        if frame:
+            save_thumbnail(frame, rgb if rgb is not None else overhead_frame(env, obs))
         if video:
-            video.add(rgb, episode.prompt, 0, None)
+            video.add(rgb if rgb is not None else overhead_frame(env, obs), episode.prompt, 0, None)
         try:
             policy.reset(episode.prompt)
         except Exception as err:  # noqa: BLE001 - a failing policy fails its episode, not the run
@@ -144,7 +160,7 @@ def rollout(env, policy, episode: Episode, max_steps: int | None = None, video_d
             outcome["steps"] = step + 1
             rgb = policy_image(env, obs)
             if video:
-                video.add(rgb, episode.prompt, step + 1, info)
+                video.add(rgb if rgb is not None else overhead_frame(env, obs), episode.prompt, step + 1, info)
             if terminate:
                 break
     except PolicyFailure as err:

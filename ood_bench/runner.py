@@ -21,8 +21,6 @@ import json
 import platform
 import re
 import time
-from collections.abc import Iterable, Iterator
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field, replace
 from datetime import datetime, timezone
 from importlib import metadata
@@ -34,7 +32,7 @@ from .protocol import Protocol
 from .records import RunError, RunStore
 from .rollout import IMAGE_OBS_MODE, obs_mode_for
 from .suites import Episode
-from .workers import EpisodeWorker, WorkerSpec, init_process_worker, run_in_process_worker
+from .workers import ProcessExecutor, SerialExecutor, WorkerSpec
 
 
 @dataclass
@@ -187,6 +185,8 @@ def run(config: RunConfig, log=print) -> RunSummary:
     successes = sum(bool(r.get("success")) for r in existing if r["episode_id"] in {e.id for e in config.episodes})
     errors = 0
     started = time.perf_counter()
+    started_at = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    ran = 0
 
     def record_of(episode: Episode, outcome: dict) -> dict[str, Any]:
         return dict(run_id=run_id, **about_policy, **episode.labels(),
@@ -196,7 +196,7 @@ def run(config: RunConfig, log=print) -> RunSummary:
 
     preflight(pending)
     spec = WorkerSpec(config.policy, protocol, obs_mode, max_steps, config.checkpoint, dict(config.policy_overrides),
-                      folder.resolve() / "videos" if config.video else None,
+                      run_folder=folder.resolve(), video=config.video,
                       policy_config=None if policy_of_run.address else policy_of_run.config)
     # workers are built before the progress bar, so that a bad setting fails cleanly
     executor = _executor(config, spec, len(pending)) if pending else None
@@ -206,6 +206,7 @@ def run(config: RunConfig, log=print) -> RunSummary:
         if executor is not None:
             for episode_id, outcome in executor.results(pending):
                 store.append(record_of(by_id[episode_id], outcome))
+                ran += 1
                 successes += outcome["success"]
                 errors += bool(outcome["error"])
                 _advance(bar, successes, log, by_id[episode_id], outcome)
@@ -217,6 +218,10 @@ def run(config: RunConfig, log=print) -> RunSummary:
             if bar is not None:
                 bar.close()
             store.finalize(order=[e.id for e in config.episodes])
+            if executor is not None:
+                store.add_session(dict(started=started_at, seconds=round(time.perf_counter() - started, 1),
+                                       episodes=ran, workers=executor.parallel, executor=config.executor,
+                                       obs_mode=obs_mode))
     return RunSummary(folder, len(config.episodes), len(config.episodes) - len(pending), len(pending),
                       successes, errors, time.perf_counter() - started)
 
@@ -230,38 +235,6 @@ def _executor(config: RunConfig, spec: WorkerSpec, pending: int):
         raise RunError(f"unknown executor {config.executor!r}; known: process, ray")
     workers = min(config.workers or 1, pending)
     return SerialExecutor(spec) if workers <= 1 else ProcessExecutor(spec, workers)
-
-
-class SerialExecutor:
-    """The episodes one after another in this process."""
-
-    def __init__(self, spec: WorkerSpec) -> None:
-        self.worker = EpisodeWorker(spec)
-
-    def results(self, episodes: Iterable[Episode]) -> Iterator[tuple[str, dict]]:
-        for episode in episodes:
-            yield self.worker.run(episode)
-
-    def close(self) -> None:
-        self.worker.close()
-
-
-class ProcessExecutor:
-    """The episodes spread over ``workers`` processes of this machine, each with its own env and policy."""
-
-    def __init__(self, spec: WorkerSpec, workers: int) -> None:
-        import multiprocessing
-
-        self.pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                                        initializer=init_process_worker, initargs=(spec,))
-
-    def results(self, episodes: Iterable[Episode]) -> Iterator[tuple[str, dict]]:
-        futures = [self.pool.submit(run_in_process_worker, e) for e in episodes]
-        for future in as_completed(futures):
-            yield future.result()
-
-    def close(self) -> None:
-        self.pool.shutdown(wait=True, cancel_futures=True)
 
 
 def preflight(episodes: list[Episode]) -> None:

@@ -1,18 +1,24 @@
 """What runs a run's episodes: one env and one policy, in this process, in worker processes or in Ray actors.
 
 ``WorkerSpec`` says what a worker builds (the policy by name, the env at the policy's protocol, observing
-only what the policy looks at) and is sent to every worker; ``EpisodeWorker`` holds what it built and rolls out
-one episode at a time. A simulator failure is recorded with its episode and the next episode starts from a new
-env, so a broken scene fails one episode, not the run.
+only what the policy looks at) and where an episode's media go (its first frame, its video with ``video``), and
+is sent to every worker; ``EpisodeWorker`` holds what it built and rolls out one episode at a time. A simulator
+failure is recorded with its episode and the next episode starts from a new env, so a broken scene fails one
+episode, not the run. ``SerialExecutor`` and ``ProcessExecutor`` run the episodes here (``ray_executor.py``:
+on Ray actors); each yields (episode id, outcome) as episodes finish and says how many envs run at once
+(``parallel``).
 """
 
 from __future__ import annotations
 
 import os
+from collections.abc import Iterable, Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from .protocol import Protocol
+from .records import frame_path, video_path
 from .rollout import make_env, rollout
 from .suites import Episode
 
@@ -25,7 +31,8 @@ class WorkerSpec:
     max_steps: int
     checkpoint: str | None = None
     overrides: dict = field(default_factory=dict)
-    video_dir: Path | None = None
+    run_folder: Path | None = None  # where each episode's first frame (and video) go; None: nowhere
+    video: bool = False
     policy_config: dict | None = None  # the run's resolved config: workers build exactly it (any machine)
 
     def build_env(self):
@@ -38,6 +45,13 @@ class WorkerSpec:
         if self.policy_config is not None:
             return build_policy(self.policy_config)
         return make_policy(self.policy, checkpoint=self.checkpoint, **self.overrides)
+
+    def media(self, episode: Episode) -> tuple[Path | None, Path | None]:
+        """(video, first frame) paths of an episode."""
+        if self.run_folder is None:
+            return None, None
+        return (video_path(self.run_folder, episode.id) if self.video else None,
+                frame_path(self.run_folder, episode.id))
 
 
 class EpisodeWorker:
@@ -55,7 +69,7 @@ class EpisodeWorker:
             raise
 
     def run(self, episode: Episode) -> tuple[str, dict]:
-        outcome = rollout(self.env, self.policy, episode, self.spec.max_steps, self.spec.video_dir)
+        outcome = rollout(self.env, self.policy, episode, self.spec.max_steps, *self.spec.media(episode))
         if outcome["error"].startswith("simulator:"):  # a broken scene: start the next episode from a new env
             self.env.close()
             self.env = self.spec.build_env()
@@ -68,13 +82,48 @@ class EpisodeWorker:
             self.policy.close()
 
 
+class SerialExecutor:
+    """The episodes one after another in this process."""
+
+    parallel = 1
+
+    def __init__(self, spec: WorkerSpec) -> None:
+        self.worker = EpisodeWorker(spec)
+
+    def results(self, episodes: Iterable[Episode]) -> Iterator[tuple[str, dict]]:
+        for episode in episodes:
+            yield self.worker.run(episode)
+
+    def close(self) -> None:
+        self.worker.close()
+
+
+class ProcessExecutor:
+    """The episodes spread over ``workers`` processes of this machine, each with its own env and policy."""
+
+    def __init__(self, spec: WorkerSpec, workers: int) -> None:
+        import multiprocessing
+
+        self.parallel = workers
+        self.pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                                        initializer=_init_process_worker, initargs=(spec,))
+
+    def results(self, episodes: Iterable[Episode]) -> Iterator[tuple[str, dict]]:
+        futures = [self.pool.submit(_run_in_process_worker, e) for e in episodes]
+        for future in as_completed(futures):
+            yield future.result()
+
+    def close(self) -> None:
+        self.pool.shutdown(wait=True, cancel_futures=True)
+
+
 # One worker per process of a ``ProcessPoolExecutor`` (its initializer builds it).
 _PROCESS_WORKER: list[EpisodeWorker] = []
 
 
-def init_process_worker(spec: WorkerSpec) -> None:
+def _init_process_worker(spec: WorkerSpec) -> None:
     _PROCESS_WORKER[:] = [EpisodeWorker(spec, single_thread=True)]
 
 
-def run_in_process_worker(episode: Episode) -> tuple[str, dict]:
+def _run_in_process_worker(episode: Episode) -> tuple[str, dict]:
     return _PROCESS_WORKER[0].run(episode)

@@ -103,9 +103,11 @@ def test_gym_make_from_another_project():
 
 
 def test_a_state_only_env_renders_the_first_frame_on_demand(env):
-    """Physics only (what the scripted oracle runs in) renders nothing by itself, but ``render_rgb_array()``
-    gives the same green-screened frame the image observation shows, and the physics is the same."""
+    """Physics only (what the scripted oracle runs in) renders nothing by itself, but a frame rendered on demand
+    (``rollout.overhead_frame``: the first frame a run keeps) is the green-screened frame the image observation
+    shows, and the physics is the same."""
     from ood_bench.env import PickEnv
+    from ood_bench.rollout import overhead_frame
 
     episode = suites.find_episode("distractor/pear/004")
     obs, _ = env.reset(options={"episode": episode.spec})
@@ -115,7 +117,9 @@ def test_a_state_only_env_renders_the_first_frame_on_demand(env):
     try:
         state_obs, _ = state_env.reset(options={"episode": episode.spec})
         assert "sensor_data" not in state_obs
-        np.testing.assert_array_equal(state_env.render_rgb_array()[0].cpu().numpy(), env.overhead_rgb(obs))
+        frame = overhead_frame(state_env, state_obs)
+        assert frame.shape == (512, 640, 3) and frame.dtype == np.uint8
+        np.testing.assert_array_equal(frame, overhead_frame(env, obs))
         state_obs = state_env.step(action)[0]
         np.testing.assert_array_equal(state_obs["extra"]["tcp_pose_at_base"].numpy(),
                                       rendered["extra"]["tcp_pose_at_base"].numpy())

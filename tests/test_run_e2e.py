@@ -1,5 +1,6 @@
 """`ood-bench run` end to end: killed and resumed, parallel, remote, physics only or rendered, then `ood-bench table`."""
 
+import json
 import os
 import signal
 import socket
@@ -26,6 +27,22 @@ def test_clean_run_records_every_field(clean_run):
         assert r["policy"] == "scripted" and r["error"] == "" and r["steps"] == 80
         assert r["obs_mode"] == "state_dict"  # the oracle reads no image: physics only
     assert (clean_run / "records.parquet").exists() and (clean_run / "run.json").exists()
+    session, = json.loads((clean_run / "run.json").read_text())["sessions"]
+    assert session["episodes"] == len(SLICE) and session["workers"] == 1 and session["seconds"] > 0
+
+
+def test_first_frames_are_kept_as_the_run_goes(clean_run, env):
+    import cv2
+
+    from ood_bench import suites
+    from ood_bench.records import frame_path
+
+    for episode_id in SLICE:
+        frame = cv2.imread(str(frame_path(clean_run, episode_id)))[..., ::-1]
+        assert frame.shape == (256, 320, 3)
+        obs, _ = env.reset(options={"episode": suites.find_episode(episode_id).spec})
+        expected = cv2.resize(env.overhead_rgb(obs), (320, 256), interpolation=cv2.INTER_AREA)
+        assert abs(frame.astype(int) - expected).mean() < 3  # the same picture, up to JPEG's loss
 
 
 def test_rendering_every_step_gives_the_same_records(tmp_path, clean_run):
@@ -171,6 +188,10 @@ def test_video_shows_every_step(tmp_path):
             break
         frames.append(frame)
     assert len(frames) == 5 and frames[0].shape == (512, 640, 3)  # the first observation and one per step
+    fourcc = int(capture.get(cv2.CAP_PROP_FOURCC)).to_bytes(4, "little").decode()
+    assert fourcc in ("avc1", "h264"), fourcc  # H.264: browsers play it (the report's episode browser)
+    (record,) = records_of(tmp_path / "video")
+    assert record["obs_mode"] == "rgb+segmentation"  # a video renders every step, even for the oracle
 
 
 def test_preview_writes_the_first_frame(tmp_path):

@@ -1,6 +1,7 @@
 """`ood-bench run --executor ray` on a local Ray instance with 2 CPUs: the records of a serial run, resumed
 after a killed driver, failures isolated as with --workers, and the policy served by an actor that batches."""
 
+import json
 import os
 import signal
 import subprocess
@@ -10,6 +11,7 @@ import time
 import pytest
 
 from cliutil import TESTS, ood_bench
+from ood_bench.records import frame_path, video_path
 from runkit import SLICE, outcomes, records_of, run_cmd
 
 ray = pytest.importorskip("ray", reason="the Ray executor needs ray (pip install 'ood-bench[ray]')")
@@ -43,6 +45,10 @@ def test_ray_gives_the_records_of_a_serial_run(tmp_path, clean_run, ray_address)
     assert proc.returncode == 0, proc.stderr
     assert outcomes(tmp_path / "ray") == outcomes(clean_run)
     assert "3 run now, 0 recorded before, 0 errors" in proc.stdout
+    for episode_id in SLICE:  # the first frames, rendered in the actors, are back in the run folder
+        assert frame_path(tmp_path / "ray", episode_id).read_bytes() == frame_path(clean_run, episode_id).read_bytes()
+    (session,) = json.loads((tmp_path / "ray" / "run.json").read_text())["sessions"]
+    assert (session["executor"], session["workers"], session["episodes"]) == ("ray", 2, 3)
 
 
 def test_a_killed_ray_run_resumes_without_duplicates_or_losses(tmp_path, clean_run, ray_address):
@@ -71,13 +77,16 @@ def test_a_failing_policy_fails_its_episodes_and_the_ray_run_goes_on(tmp_path, r
                                           "checkpoint: null\nextra: null\n")
     proc = ood_bench("run", "--policy", "raising", "--suite", "single", "--limit", "2", "--max-steps", "4",
                      "--executor", "ray", "--ray-address", ray_address, "--results-dir", tmp_path, "--quiet",
-                     env={"OOD_BENCH_POLICY_DIR": str(policies)})
+                     "--video", env={"OOD_BENCH_POLICY_DIR": str(policies)})
     assert proc.returncode == 0, proc.stderr
     (run,) = [p for p in tmp_path.iterdir() if p.name.startswith("raising__")]
     got = records_of(run)
     assert len(got) == 2
     for record in got:
         assert record["error"] == "policy: RuntimeError: model exploded" and record["steps"] == 2
+        # the actors' media are back in the run folder: the first frame, and the video up to the failure
+        assert frame_path(run, record["episode_id"]).stat().st_size > 1000
+        assert video_path(run, record["episode_id"]).stat().st_size > 1000
 
 
 def test_the_policy_served_by_a_ray_actor_gives_the_same_records(tmp_path, clean_run, ray_address):
