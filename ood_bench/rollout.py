@@ -27,6 +27,8 @@ from .suites import Episode
 
 IMAGE_OBS_MODE = "rgb+segmentation"  # the overhead camera rendered and green-screened at every step
 STATE_OBS_MODE = "state_dict"  # physics only: nothing rendered (``env.render_rgb_array()`` renders on demand)
+OBS_MODE_LABELS = {IMAGE_OBS_MODE: "the camera rendered at every step",
+                   STATE_OBS_MODE: "physics only (the first frame rendered once)"}
 
 
 def obs_mode_for(needs_image: bool, video: bool = False) -> str:

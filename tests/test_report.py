@@ -39,7 +39,8 @@ REVLA = [
 BENCHMARK_PROTOCOL = dict(sim_freq=513, control_freq=3, max_episode_steps=80)
 
 
-def write_run(root, name, policy, records, video_for=(), protocol=BENCHMARK_PROTOCOL, display_name=None, address=None):
+def write_run(root, name, policy, records, video_for=(), protocol=BENCHMARK_PROTOCOL, display_name=None, address=None,
+              obs_mode="rgb+segmentation", session=None):
     """A run folder as the runner writes it (run.json with the policy and its protocol, records, frames)."""
     store = RunStore(root / name)
     about_policy = dict(policy=policy, policy_display_name=display_name or R.Reference.load().name(policy),
@@ -51,7 +52,7 @@ def write_run(root, name, policy, records, video_for=(), protocol=BENCHMARK_PROT
     store.open(meta)
     rng = np.random.default_rng(0)
     for r in records:
-        r = {**r, **about_policy, "run_id": name, "render_backend": "sapien 3.0.3 render on cpu",
+        r = {**r, **about_policy, "run_id": name, "render_backend": "sapien 3.0.3 render on cpu", "obs_mode": obs_mode,
              "sim_freq": protocol["sim_freq"], "control_freq": protocol["control_freq"],
              "max_steps": protocol["max_episode_steps"], "traceback": "Traceback: boom" if r["error"] else None}
         store.append(r)
@@ -59,7 +60,8 @@ def write_run(root, name, policy, records, video_for=(), protocol=BENCHMARK_PROT
         if r["episode_id"] in video_for:
             video_path(store.folder, r["episode_id"]).parent.mkdir(parents=True, exist_ok=True)
             video_path(store.folder, r["episode_id"]).write_bytes(b"not really a video")
-    store.add_session(dict(started="2026-01-01T00:00:00+00:00", seconds=123.4, episodes=len(records), workers=2))
+    store.add_session(session or dict(started="2026-01-01T00:00:00+00:00", seconds=123.4, episodes=len(records),
+                                      workers=2))
     return store.folder
 
 
@@ -187,6 +189,17 @@ def test_a_served_policy_is_shown_as_itself_with_its_protocol(results, tmp_path)
     assert "protocol 501 Hz sim, 3 Hz control, 60 steps" in runs["counting-a__single"]
     assert "protocol 513 Hz sim, 3 Hz control, 80 steps" in runs["openvla__all"]
     assert "served from" not in runs["openvla__all"]
+
+
+def test_a_run_says_how_it_was_rendered_and_executed(results, tmp_path):
+    episodes = [rec("scripted", "single/pear/000", True), rec("scripted", "single/pear/001", True)]
+    write_run(results, "scripted__single", "scripted", episodes, obs_mode="state_dict",
+              session=dict(started="2026-01-01T00:00:00+00:00", seconds=60.0, episodes=2, workers=8, executor="ray"))
+    runs = run_summaries(build_report(results, tmp_path / "report").index.read_text())
+    assert "rendering physics only (the first frame rendered once)" in runs["scripted__single"]
+    assert "wall time 60 s in 1 session (8 workers, ray)" in runs["scripted__single"]
+    assert "rendering the camera rendered at every step" in runs["openvla__all"]
+    assert "(2 workers)" in runs["openvla__all"]
 
 
 def run_summaries(html: str) -> dict[str, str]:

@@ -27,6 +27,7 @@ from ..errors import UsageError
 from ..protocol import Protocol, ProtocolError
 from ..results import GRASP_METRICS, Reference, build_tables
 from ..results.paper import CITATION
+from ..rollout import OBS_MODE_LABELS
 from . import figures
 from .runs import OUTCOMES, ReportData, Run, collect
 
@@ -170,16 +171,19 @@ def _run_view(run: Run) -> dict:
     facts.append(("checkpoint", str(config.get("checkpoint") or "none")))
     facts.append(("created", meta.get("created", "—")))
     if run.wall_seconds is not None:
-        workers = sorted({s.get("workers", 1) for s in sessions})
+        workers = sorted({s.get("workers") or 1 for s in sessions})
+        executors = sorted({s["executor"] for s in sessions if s.get("executor", "process") != "process"})
         facts.append(("wall time", f"{run.wall_seconds:.0f} s in {len(sessions)} session"
                                    f"{'' if len(sessions) == 1 else 's'} ({'/'.join(map(str, workers))} worker"
-                                   f"{'' if workers == [1] else 's'})"))
+                                   f"{'' if workers == [1] else 's'}{''.join(f', {e}' for e in executors)})"))
     else:
         facts.append(("wall time", "not recorded (the run is going on, was killed, or predates session records)"))
     facts.append(("episode time", f"{run.episode_seconds:.0f} s in all, {run.episode_seconds / max(n, 1):.1f} s "
                                   f"per episode"))
     facts.append(("protocol", _protocol_label(meta, first)))
     facts.append(("render backend", "; ".join(run.render_backends) or "—"))
+    if run.obs_modes:
+        facts.append(("rendering", "; ".join(OBS_MODE_LABELS.get(m, m) for m in run.obs_modes)))
     return dict(id=run.id, policy=meta.get("policy") or first.get("policy"), recorded=n,
                 planned=len(meta.get("episodes") or []), errors=run.errors, facts=facts, versions=versions,
                 config=yaml.safe_dump(config, sort_keys=False, allow_unicode=True).strip() or "{}")

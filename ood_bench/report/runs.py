@@ -62,6 +62,13 @@ class Run:
         return sorted({str(b) for b in self.records["render_backend"].dropna()})
 
     @property
+    def obs_modes(self) -> list[str]:
+        """What the env observed in the run's episodes (``rollout.IMAGE_OBS_MODE`` or ``STATE_OBS_MODE``)."""
+        if "obs_mode" not in self.records:
+            return []
+        return sorted({str(m) for m in self.records["obs_mode"].dropna()})
+
+    @property
     def errors(self) -> list[dict]:
         failed = self.records[self.records["error"] != ""]
         return [dict(episode_id=r["episode_id"], error=r["error"], traceback=_text(r.get("traceback")))
