@@ -82,6 +82,18 @@ def _write_atomically(path: Path, data: bytes) -> None:
     os.replace(tmp, path)
 
 
+def _with_token(spec: WorkerSpec) -> WorkerSpec:
+    """A served policy's spec with this process's token (``$OOD_BENCH_TOKEN``) as an explicit setting: env actors
+    on other nodes do not have this process's environment."""
+    from .policies.client import TOKEN_ENV
+    from .policies.registry import REMOTE_PREFIX
+
+    token = os.environ.get(TOKEN_ENV)
+    if not spec.policy.startswith(REMOTE_PREFIX) or not token or "token" in spec.overrides:
+        return spec
+    return replace(spec, overrides={**spec.overrides, "token": token})
+
+
 def _import_ray():
     try:
         import ray
@@ -122,7 +134,7 @@ class RayExecutor:
             count = workers or max(1, int(free // options.cpus_per_env))
             count = max(1, min(count, pending))
             self.parallel = count
-            self.env_spec = self._serve_policy(spec, count) if options.serve_policy else spec
+            self.env_spec = self._serve_policy(spec, count) if options.serve_policy else _with_token(spec)
             self.actor_class = ray.remote(num_cpus=options.cpus_per_env)(RayEnvActor)
             self.actors = [self._start_actor() for _ in range(count)]
             self._get([actor.ready.remote() for actor in self.actors], "the env actors")

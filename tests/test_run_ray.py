@@ -100,6 +100,30 @@ def test_the_policy_served_by_a_ray_actor_gives_the_same_records(tmp_path, clean
     assert [o for o in outcomes(tmp_path / "served")] == [o for o in outcomes(clean_run) if o[0] == episode]
 
 
+def test_env_actors_reach_a_token_protected_server_with_the_drivers_token(tmp_path, clean_run, ray_address):
+    """The driver's $OOD_BENCH_TOKEN goes to the env actors, whose processes (started by the Ray instance, as
+    on other nodes) do not have the driver's environment."""
+    token = "ray-run-token"
+    server = subprocess.Popen([sys.executable, "-m", "ood_bench.cli", "serve", "--policy", "scripted", "--port", "0"],
+                              stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+                              env={**os.environ, "OOD_BENCH_TOKEN": token})
+    try:
+        line = server.stdout.readline()
+        assert "token required" in line, line
+        uri = line.split()[-1]
+        episode = SLICE[0]
+        proc = ood_bench("run", "--suite", "all", "--episodes", episode, "--policy", uri, "--executor", "ray",
+                         "--ray-address", ray_address, "--results-dir", tmp_path, "--run-name", "remote", "--quiet",
+                         env={"OOD_BENCH_TOKEN": token})
+        assert proc.returncode == 0, proc.stderr
+        (record,) = records_of(tmp_path / "remote")
+        assert record["error"] == "" and record["policy_address"] == uri
+        assert outcomes(tmp_path / "remote") == [o for o in outcomes(clean_run) if o[0] == episode]
+    finally:
+        server.kill()
+        server.wait()
+
+
 def test_ray_options_without_the_ray_executor_are_bad_input(tmp_path):
     from cliutil import one_line_error
 
