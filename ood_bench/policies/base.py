@@ -98,12 +98,11 @@ class Policy(abc.ABC):
         return False
 
     def act_batch(self, observations: Sequence[Mapping[str, Any]]) -> np.ndarray:
-        """Actions for several observations, shape (N, 7).
+        """Actions for successive observations of this policy's one episode, shape (N, 7).
 
         Same result as calling ``act`` on each observation in order, with this policy's state
-        carried from one to the next. Learned policies keep per-episode state (gripper, history),
-        so one instance serves one episode at a time; a subclass may override this with a real
-        batched forward pass that keeps those semantics.
+        carried from one to the next (learned policies keep per-episode state: gripper, history).
+        Batching the steps of many episodes, one fork each, is ``batching.py``'s (``can_batch``).
         """
         if not observations:
             return np.zeros((0,) + ACTION_SHAPE, dtype=np.float64)
@@ -142,6 +141,11 @@ class Policy(abc.ABC):
     def __exit__(self, *exc_info: object) -> None:
         self.close()
 
+    def starts_new_episode(self, observation: Mapping[str, Any]) -> bool:
+        """Whether ``act(observation)`` would reset first: it carries an instruction other than the episode's."""
+        instruction = observation.get("instruction") if isinstance(observation, Mapping) else None
+        return instruction is not None and instruction != getattr(self, "_instruction", None)
+
     # Helpers for subclasses ------------------------------------------------------------------
 
     def _follow_instruction(self, observation: Mapping[str, Any]) -> str:
@@ -149,9 +153,8 @@ class Policy(abc.ABC):
 
         Returns the instruction of the current episode; raises if there is none.
         """
-        instruction = observation.get("instruction")
-        if instruction is not None and instruction != getattr(self, "_instruction", None):
-            self.reset(str(instruction))
+        if self.starts_new_episode(observation):
+            self.reset(str(observation["instruction"]))
         current = getattr(self, "_instruction", None)
         if current is None:
             raise PolicyError("reset(instruction) must be called before act()")

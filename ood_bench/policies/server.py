@@ -97,6 +97,10 @@ class PolicyHost:
 
     def call(self, fork: Policy, op: str, args: Mapping[str, Any]) -> Any:
         if op == "act" and self.batcher is not None:
+            observation = args.get("observation")
+            if isinstance(observation, Mapping) and fork.starts_new_episode(observation):
+                with self._lock:  # a reset may call the model (RT-1-X traces its graph)
+                    fork.reset(str(observation["instruction"]))
             with self._prepare_lock:
                 request = fork.prepare(args["observation"])
             action = fork.finish(self.batcher.submit(request))
