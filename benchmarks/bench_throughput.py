@@ -8,8 +8,10 @@ rendering, side by side in one run.
 Every configuration runs `ood-bench run` (the command a user runs, start-up included) on the same slice of the
 OOD suite: ``--episodes`` ids spread evenly over its 216 (every target, setting and robot texture), physics
 only (the scripted oracle's default) and with ``--render`` (the image rendered and green-screened at every
-step, as before). From the records: the mean seconds per episode; the start-up (env build, Ray start) is the
-wall time less the episodes' time per parallel env. The whole suite's time is extrapolated as start-up + 216
+step, as before). From the records: the median seconds per episode (the first episode of every process also
+pays the renderer's warm-up, some seconds for the first frame, so the mean would overstate the rate of a
+short slice; use 8 episodes or more); the start-up (env build, Ray start, that warm-up) is the wall time less
+the episodes at that rate per parallel env. The whole suite's time is extrapolated as start-up + 216
 episodes at the measured rate, and the outcomes of the rendered and physics-only runs are compared episode by
 episode. Prints a markdown table and, last, one JSON object. ``ray`` is ``--executor ray``: a local Ray
 instance started by the run, one env actor per CPU of this machine (2 here).
@@ -18,6 +20,7 @@ instance started by the run, one env actor per CPU of this machine (2 here).
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -59,7 +62,7 @@ def run(name: str, render: bool, ids: list[str], results: Path) -> dict:
     if proc.returncode != 0:
         raise SystemExit(f"{run_name}: {proc.stderr[-2000:]}")
     records = [json.loads(line) for line in (results / run_name / "records.jsonl").read_text().splitlines()]
-    per_episode = sum(r["seconds"] for r in records) / len(records)
+    per_episode = statistics.median(r["seconds"] for r in records)
     startup = max(0.0, wall - len(records) * per_episode / parallel)
     suite = startup + SUITE_SIZE * per_episode / parallel
     return dict(config=name, render=render, obs_mode=records[0]["obs_mode"], episodes=len(records),
