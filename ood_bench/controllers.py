@@ -13,8 +13,9 @@ arm (6-D: dx, dy, dz in the robot-base frame, axis-angle rotation about the TCP 
     IK solution, sampled at 1/sim_freq and followed as drive position targets over the substeps.
 gripper (1-D in [-1, 1], +1 closes)
     target = last drive target + 1.31 * a, clipped to the joint limits +/- 0.01; a scaled action below
-    1e-3 keeps the previous target; a ruckig trajectory from the sensed state, followed with position and
-    velocity drive targets.
+    1e-3 keeps the previous target; a ruckig trajectory from the sensed position, starting at the
+    velocity the previous plan had at the end of the last control step (see ``GripperDeltaTargetPlanner
+    Controller``), followed with position and velocity drive targets.
 
 The controllers work on the CPU simulation with one environment (as SIMPLER does) and use numpy.
 """
@@ -111,6 +112,7 @@ class _PlannedJointController(BaseController):
         for i, joint in enumerate(self._px_joints):
             joint.set_drive_properties(float(stiffness[i]), float(damping[i]), float(force_limit[i]), "force")
             joint.set_friction(float(self.config.friction))
+            joint.set_armature([float(self.config.armature)])
 
     @property
     def sensed_qpos(self) -> np.ndarray:
@@ -118,16 +120,7 @@ class _PlannedJointController(BaseController):
 
     @property
     def sensed_qvel(self) -> np.ndarray:
-        """Joint velocity over the last substep, (q_now - q_before) / dt.
-
-        PhysX 5's TGS solver reports joint velocities that include its position-correction bias: a finger
-        pressing on an object reads about -1 rad/s while it stands still, and a plan started from that
-        velocity opens the gripper. SAPIEN 2 (PhysX 4, which SIMPLER ran on) reported velocities consistent
-        with the motion; the finite difference recovers that. Before the first substep: the reported qvel.
-        """
-        if self._qpos_before_substep is None:
-            return np.asarray(self._px.get_qvel(), dtype=np.float64)[self._qidx]
-        return (self.sensed_qpos - self._qpos_before_substep) / self._dt
+        return np.asarray(self._px.get_qvel(), dtype=np.float64)[self._qidx]
 
     def reset(self):
         qpos = self.sensed_qpos
@@ -136,7 +129,6 @@ class _PlannedJointController(BaseController):
         self._last_drive_targets = qpos.copy()
         self._path = None
         self._path_vel = None
-        self._qpos_before_substep = None
         self._apply(qpos, np.zeros_like(qpos) if self.config.set_target_velocity else None)
 
     def _apply(self, qpos, qvel=None):
@@ -146,21 +138,22 @@ class _PlannedJointController(BaseController):
             if qvel is not None:
                 joint.set_drive_velocity_target(float(qvel[i]))
 
-    def _plan(self, plan_from_last_path: bool):
+    def _last_plan_end(self):
+        """Position and velocity of the previous plan where the last control step ended, or None."""
+        if self._path is None:
+            return None
+        end = min(self._sim_steps, len(self._path) - 1)
+        return self._path[end], self._path_vel[end]
+
+    def _plan(self, init_qpos, init_qvel):
         cfg = self.config
-        if plan_from_last_path and self._path is not None:
-            end = min(self._sim_steps, len(self._path) - 1)
-            init_qpos, init_qvel = self._path[end], self._path_vel[end]
-        else:
-            init_qpos = self.sensed_qpos
-            init_qvel = np.clip(self.sensed_qvel, -cfg.vlim, cfg.vlim)
+        init_qvel = np.clip(init_qvel, -cfg.vlim, cfg.vlim)
         self._path, self._path_vel = plan_joint_path(
             init_qpos, self._target_qpos, init_qvel, cfg.vlim, cfg.alim, cfg.jerklim, self._dt, self._sim_steps
         )
         self._step = 0
 
     def before_simulation_step(self):
-        self._qpos_before_substep = self.sensed_qpos
         if self._path is None:
             return
         self._step += 1
@@ -177,6 +170,7 @@ class _PlannedJointConfig(ControllerConfig):
     damping: list = field(default_factory=list)
     force_limit: list = field(default_factory=list)
     friction: float = 0.0
+    armature: float = 0.0  # joint-space inertia added to each joint (kg m^2 for revolute joints)
     vlim: float = 1.5
     alim: float = 2.0
     jerklim: float = 50.0
@@ -217,7 +211,8 @@ class EEDeltaPoseAlignPlannerController(_PlannedJointController):
         self._target_qpos = np.asarray(qpos, dtype=np.float64)[self._qidx] if success else self.sensed_qpos
         self.last_ik_success = bool(success)
         # use_target=False: plan from the last plan's terminal waypoint (the sensed state on the first step)
-        self._plan(plan_from_last_path=True)
+        last = self._last_plan_end()
+        self._plan(*(last if last is not None else (self.sensed_qpos, self.sensed_qvel)))
 
 
 @dataclass
@@ -230,12 +225,57 @@ class EEDeltaPoseAlignPlannerConfig(_PlannedJointConfig):
 # Gripper
 # --------------------------------------------------------------------------------------------------
 class GripperDeltaTargetPlannerController(_PlannedJointController):
-    """``gripper_pd_joint_target_delta_pos_interpolate_by_planner``: one action drives both fingers."""
+    """``gripper_pd_joint_target_delta_pos_interpolate_by_planner``: one action drives both fingers.
+
+    Each control step plans from the sensed finger positions (SIMPLER's ``use_target=True``) and, as SIMPLER
+    does, from the sensed finger velocity clipped to the planner's limit. What "sensed velocity" means had to
+    be measured, because the two engines report a blocked finger's velocity differently:
+
+    - moving freely or pressed against the other finger, SAPIEN 2 reports the finger's true velocity, so the
+      port uses the finger's motion over the last substep (SAPIEN 3's reported velocity there carries PhysX
+      5's position-correction bias: -9 rad/s for a finger at rest on the other one);
+    - pressing on an object, SAPIEN 2 reports +0.5 to +3 rad/s (PhysX 4's bias, clipped to +1: the next
+      plan keeps closing) where SAPIEN 3 reports about -1 rad/s (a plan from it opens the gripper mid-grasp)
+      and the true velocity is about 0 (a plan from it squeezes too little to lift); the port starts from
+      the previous plan's velocity at the end of the last control step (+0.6 to +1 rad/s), which
+      reproduces SIMPLER's grasps (``ood_bench.fidelity``, README "What is matched to SIMPLER").
+    """
 
     config: "GripperDeltaTargetPlannerConfig"
 
+    def __init__(self, config, articulation, control_freq, sim_freq=None, scene=None):
+        super().__init__(config, articulation, control_freq, sim_freq=sim_freq, scene=scene)
+        links = self._px.get_links()
+        self._finger_bodies = {id(link) for link in links if link.name.endswith(tuple(config.finger_links))}
+        self._robot_bodies = {id(link) for link in links}
+        self._qpos_before_substep = None
+
     def _initialize_action_space(self):
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+
+    def reset(self):
+        super().reset()
+        self._qpos_before_substep = None
+
+    def before_simulation_step(self):
+        self._qpos_before_substep = self.sensed_qpos
+        super().before_simulation_step()
+
+    def finger_velocity(self) -> np.ndarray:
+        """The fingers' motion over the last substep (the reported velocity before the first one)."""
+        if self._qpos_before_substep is None:
+            return self.sensed_qvel
+        return (self.sensed_qpos - self._qpos_before_substep) / self._dt
+
+    def fingers_touch_object(self) -> bool:
+        """A finger link touches something that is not the robot (contact impulse after the last substep)."""
+        for contact in self.scene.px.get_contacts():
+            ids = [id(body) for body in contact.bodies]
+            on_finger = [i in self._finger_bodies for i in ids]
+            if any(on_finger) and not all(i in self._robot_bodies for i in ids):
+                if any(np.any(point.impulse) for point in contact.points):
+                    return True
+        return False
 
     def set_action(self, action):
         a = float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], -1.0, 1.0))
@@ -247,11 +287,14 @@ class GripperDeltaTargetPlannerController(_PlannedJointController):
         if abs(delta) < self.config.small_action:  # small_action_repeat_last_target
             target = previous_target.copy()
         self._target_qpos = target
-        self._plan(plan_from_last_path=False)  # use_target=True: plan from the sensed state
+        last = self._last_plan_end()
+        pressing = last is not None and self.fingers_touch_object()
+        self._plan(self.sensed_qpos, last[1] if pressing else self.finger_velocity())
 
 
 @dataclass
 class GripperDeltaTargetPlannerConfig(_PlannedJointConfig):
+    finger_links: list = field(default_factory=list)  # link name suffixes whose contacts tell "pressing"
     scale: float = 1.31
     clip_margin: float = 0.01
     small_action: float = 1e-3

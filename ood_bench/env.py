@@ -129,7 +129,7 @@ class PickEnv(BaseEnv):
     def _default_sim_config(self):
         return SimConfig(
             sim_freq=PROTOCOL.sim_freq, control_freq=PROTOCOL.control_freq,
-            scene_config=SceneConfig(solver_position_iterations=25, solver_velocity_iterations=1, enable_pcm=False,
+            scene_config=SceneConfig(solver_position_iterations=25, solver_velocity_iterations=1, enable_pcm=True,
                                      contact_offset=0.02, enable_tgs=True),
             default_materials_config=DefaultMaterialsConfig(static_friction=1.0, dynamic_friction=1.0, restitution=0.0),
         )

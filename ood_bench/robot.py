@@ -36,6 +36,14 @@ ARM_STIFFNESS = [1700.0, 1737.0471680861954, 979.975871856535, 930.0, 1212.15450
 ARM_DAMPING = [1059.9791902443303, 1010.4720585373592, 767.2803161582076, 680.0, 674.9946964336588,
                274.613381336198, 340.532560578637, 900, 900]
 ARM_FORCE_LIMIT = [300, 300, 100, 100, 100, 100, 100, 100, 100]
+# Finger joint armature (kg m^2), identified against SIMPLER's closing-on-nothing probes (README, "What is matched
+# to SIMPLER"): SAPIEN 2 has no armature, but PhysX 5's solver moves the light finger chain (0.05 kg) under
+# fingertip and object contact where PhysX 4's holds it, and it pushes the arm through the finger-finger contact.
+FINGER_ARMATURE = 0.001
+# SIMPLER's finger drive gains, scaled by the factor that makes a blocked finger push as hard as in SIMPLER
+# (identified on the scripted grasps: the mean finger-object contact impulse while closing, per orientation)
+GRIPPER_STIFFNESS, GRIPPER_DAMPING = 200.0, 8.0
+FINGER_STALL_SCALE = 0.23
 
 # SIMPLER's initial qpos, by joint name (SAPIEN 3 orders the active joints differently from SAPIEN 2)
 INIT_QPOS = {
@@ -49,6 +57,8 @@ PARKED_POSE = sapien.Pose(p=[-10.0, 0.0, 0.0])  # where the robot waits while ob
 
 FINGER_LINKS = {"left": ("link_finger_left", "link_finger_tip_left"),
                 "right": ("link_finger_right", "link_finger_tip_right")}
+FINGER_CONTACT_LINKS = [name for pair in FINGER_LINKS.values() for name in pair] + [
+    "link_finger_nail_left", "link_finger_nail_right"]
 TCP_LINK = "link_gripper_tcp"
 CAMERA_UID = "overhead_camera"
 CAMERA_INTRINSIC = np.array([[425.0, 0.0, 320.0], [0.0, 425.0, 256.0], [0.0, 0.0, 1.0]])
@@ -102,7 +112,8 @@ class GoogleRobotStatic(BaseAgent):
             vlim=1.5, alim=2.0, jerklim=50.0, set_target_velocity=False, ee_link=TCP_LINK,
         )
         gripper = GripperDeltaTargetPlannerConfig(
-            GRIPPER_JOINTS, stiffness=[200, 200], damping=[8, 8], force_limit=[60, 60],
+            GRIPPER_JOINTS, stiffness=GRIPPER_STIFFNESS * FINGER_STALL_SCALE, damping=GRIPPER_DAMPING * FINGER_STALL_SCALE,
+            force_limit=[60, 60], armature=FINGER_ARMATURE, finger_links=FINGER_CONTACT_LINKS,
             vlim=1.0, alim=7.0, jerklim=50.0, set_target_velocity=True,
         )
         # gravity stays on: passive forces are balanced explicitly in before_simulation_step

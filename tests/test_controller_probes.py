@@ -1,4 +1,5 @@
-"""Our controller replays SIMPLER's own env responses (../shared/reference/controller_probes.json)."""
+"""Our controller replays SIMPLER's own env responses (tests/data/controller_probes.json, a copy of
+../shared/reference/controller_probes.json)."""
 
 import json
 from pathlib import Path
@@ -9,8 +10,7 @@ import pytest
 from ood_bench.episode import coke_can_episode
 
 pytestmark = pytest.mark.slow
-PROBE_FILE = Path(__file__).resolve().parents[2] / "shared" / "reference" / "controller_probes.json"
-PROBES = json.loads(PROBE_FILE.read_text())["probes"] if PROBE_FILE.exists() else {}
+PROBES = json.loads((Path(__file__).resolve().parent / "data" / "controller_probes.json").read_text())["probes"]
 
 
 def actions_of(probe):
@@ -38,7 +38,6 @@ def replays(env):
     return out
 
 
-@pytest.mark.skipif(not PROBES, reason="../shared/reference/controller_probes.json is not beside the checkout")
 @pytest.mark.parametrize("name", list(PROBES))
 def test_probe_matches_simpler_each_step(replays, name):
     probe = PROBES[name]
@@ -50,7 +49,5 @@ def test_probe_matches_simpler_each_step(replays, name):
 
 def test_one_step_controller_would_fail_the_probe(replays):
     """The +5 cm probe is not reached in one step (6.1 mm): a naive controller is caught by the test above."""
-    if "dx+0.05" not in PROBES:
-        pytest.skip("no dx probe")
     first_dx = replays["dx+0.05"][0][0][0]
     assert first_dx < 10.0 and abs(50.0 - first_dx) > 3.0

@@ -11,8 +11,7 @@ from ood_bench.episode import COKE_CAN_ORIENTATIONS, EpisodeSpec, PlacedObject, 
 from ood_bench.scene import TABLE_TOP_Z
 
 pytestmark = pytest.mark.slow
-PROBES = json.loads((Path(__file__).resolve().parents[2] / "shared" / "reference" / "controller_probes.json").read_text()) \
-    if (Path(__file__).resolve().parents[2] / "shared" / "reference" / "controller_probes.json").exists() else None
+PROBES = json.loads((Path(__file__).resolve().parent / "data" / "controller_probes.json").read_text())
 SETTLE = {"horizontal": "opened_coke_can horizontal (lr_switch)", "vertical": "opened_coke_can vertical (laid_vertically)",
           "standing": "opened_coke_can standing (upright)"}
 
@@ -42,8 +41,6 @@ def test_overlay_keeps_robot_and_object_and_replaces_the_table(env, orientation,
 
 @pytest.mark.parametrize("orientation", list(COKE_CAN_ORIENTATIONS))
 def test_coke_can_settles_at_simplers_height(env, orientation):
-    if PROBES is None:
-        pytest.skip("../shared/reference/controller_probes.json is not beside the checkout")
     env.reset(options={"episode": coke_can_episode(orientation, (-0.2925, 0.31))})
     expected = PROBES["settled_object_height_above_table_top_m"][SETTLE[orientation]]
     assert env.target_height_after_settle - TABLE_TOP_Z == pytest.approx(expected, abs=1.5e-3)

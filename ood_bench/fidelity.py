@@ -1,0 +1,183 @@
+"""Replay action sequences recorded in SIMPLER's own env and measure how far ours departs from it.
+
+The reference file (``tests/data/simpler_traces.json``, a copy of the recordings described in
+``../shared/reference/README.md``) holds scripted grasp episodes of the coke can in each of SIMPLER's three
+orientations and short probes that close the gripper on nothing. Each has the actions and, after every
+control step, SIMPLER's TCP pose (robot-base frame), finger qpos, object pose, ``is_grasped`` and
+``success``. Replaying the actions open-loop here and comparing step by step is the fidelity measure of the
+physics: the same actions must give the same outcome, or a policy's success rate here is not comparable with
+the published ones.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+# SIMPLER's orientation flags -> our orientation names
+SIMPLER_ORIENTATIONS = {"lr_switch": "horizontal", "laid_vertically": "vertical", "upright": "standing"}
+# where the probes start unless they say otherwise (reference README: horizontal can at (-0.35, -0.02))
+PROBE_XY = (-0.35, -0.02)
+# SIMPLER's object counts as "still in the hand" at the last step when it is grasped there
+HELD_KEY = "is_grasped"
+
+
+@dataclass
+class StepState:
+    tcp_p: list
+    tcp_q: list
+    fingers: list
+    obj_p: list
+    obj_q: list
+    is_grasped: bool
+    success: bool
+
+
+@dataclass
+class Replay:
+    """One reference sequence replayed here, with SIMPLER's rows beside ours."""
+
+    name: str
+    orientation: str
+    xy: tuple
+    ours: list[StepState]
+    simpler: list[dict]
+    simpler_success: bool
+    our_success: bool
+
+    def errors(self) -> dict:
+        """Worst per-step differences: TCP position (mm), TCP rotation (rad), fingers (rad), object (mm)
+        while SIMPLER's object is grasped, and whether the object is in the hand at the end in both."""
+        tcp_mm = tcp_rad = finger_rad = obj_mm_grasped = 0.0
+        for ours, ref in zip(self.ours, self.simpler):
+            tcp_mm = max(tcp_mm, 1000 * float(np.linalg.norm(np.subtract(ours.tcp_p, ref["tcp_p"]))))
+            tcp_rad = max(tcp_rad, quat_angle(ours.tcp_q, ref["tcp_q"]))
+            finger_rad = max(finger_rad, float(np.max(np.abs(np.subtract(ours.fingers, ref["fingers"])))))
+            if ref["is_grasped"]:
+                obj_mm_grasped = max(obj_mm_grasped, 1000 * float(np.linalg.norm(np.subtract(ours.obj_p, ref["obj_p"]))))
+        return dict(tcp_mm=tcp_mm, tcp_rad=tcp_rad, finger_rad=finger_rad, obj_mm_while_grasped=obj_mm_grasped,
+                    held_at_end_simpler=bool(self.simpler[-1][HELD_KEY]), held_at_end_ours=bool(self.ours[-1].is_grasped),
+                    same_label=self.simpler_success == self.our_success)
+
+
+def quat_angle(q1, q2) -> float:
+    """Angle (rad) of the rotation between two unit quaternions (wxyz)."""
+    d = abs(float(np.dot(np.asarray(q1, dtype=np.float64), np.asarray(q2, dtype=np.float64))))
+    return float(2 * np.arccos(min(1.0, d)))
+
+
+TRACE_FILES = {
+    "reference": "simpler_traces.json",  # ../shared/reference/simpler_traces.json, copied
+    "validation": "simpler_traces_validation.json",  # recorded for ood-bench, see its "note"
+}
+
+
+def default_trace_file(name: str = "reference") -> Path:
+    """A copy of SIMPLER's recordings kept with the tests (``tests/data``)."""
+    return Path(__file__).resolve().parent.parent / "tests" / "data" / TRACE_FILES[name]
+
+
+def load_traces(path: Path | str | None = None) -> dict:
+    """Traces from ``path``, or by name ("reference", "validation") from ``tests/data``."""
+    if path is None or str(path) in TRACE_FILES:
+        path = default_trace_file(str(path or "reference"))
+    return json.loads(Path(path).read_text())
+
+
+def replay(env, actions, orientation: str, xy, name: str = "", reference: list[dict] | None = None,
+           reference_success: bool | None = None) -> Replay:
+    """Reset ``env`` to the coke can at ``xy`` in ``orientation`` (robot texture none) and replay ``actions``."""
+    from .episode import coke_can_episode
+
+    env.reset(options={"episode": coke_can_episode(orientation, tuple(xy))})
+    ours = []
+    info = {}
+    for action in actions:
+        _, _, _, _, info = env.step(np.asarray(action, dtype=np.float64))
+        ours.append(observe(env, info))
+    return Replay(name=name, orientation=orientation, xy=tuple(xy), ours=ours, simpler=reference or [],
+                  simpler_success=bool(reference_success), our_success=bool(ours[-1].success) if ours else False)
+
+
+def observe(env, info) -> StepState:
+    state = env.unwrapped.privileged_state()
+    tcp, obj = state["tcp_pose_at_base"], state["target_pose"]
+    return StepState(tcp_p=tcp[:3].tolist(), tcp_q=tcp[3:].tolist(), fingers=state["finger_qpos"].tolist(),
+                     obj_p=obj[:3].tolist(), obj_q=obj[3:].tolist(), is_grasped=bool(_item(info["is_grasped"])),
+                     success=bool(_item(info["success"])))
+
+
+def _item(value):
+    return value.item() if hasattr(value, "item") else value
+
+
+def replay_episodes(env, traces: dict, orientations=None, limit: int | None = None) -> list[Replay]:
+    out = []
+    for flag, episodes in traces.get("episodes", {}).items():
+        orientation = SIMPLER_ORIENTATIONS[flag]
+        if orientations and orientation not in orientations:
+            continue
+        for k, ep in enumerate(episodes[:limit]):
+            out.append(replay(env, ep["actions"], orientation, ep["xy"], name=f"{orientation}/{k:02d}",
+                              reference=ep["steps"], reference_success=ep["success"]))
+    return out
+
+
+def replay_probes(env, traces: dict) -> list[Replay]:
+    """The short sequences; each starts from its own ``xy`` / ``orientation`` or the reference probes' start."""
+    return [replay(env, p["actions"], SIMPLER_ORIENTATIONS[p.get("orientation", "lr_switch")], p.get("xy", PROBE_XY),
+                   name=f"probe/{name}", reference=p["steps"], reference_success=p["steps"][-1]["success"])
+            for name, p in traces.get("probes", {}).items()]
+
+
+@dataclass
+class Summary:
+    group: str
+    n: int
+    simpler_successes: int
+    our_successes: int
+    same_label: int
+    held_at_end_simpler: int
+    held_at_end_both: int
+    worst: dict = field(default_factory=dict)
+
+    def as_dict(self):
+        return asdict(self)
+
+
+def summarise(replays: list[Replay], group_of=lambda r: r.orientation) -> list[Summary]:
+    groups: dict[str, list[Replay]] = {}
+    for r in replays:
+        groups.setdefault(group_of(r), []).append(r)
+    out = []
+    for group, rs in groups.items():
+        errs = [r.errors() for r in rs]
+        worst = {k: max(e[k] for e in errs) for k in ("tcp_mm", "tcp_rad", "finger_rad", "obj_mm_while_grasped")}
+        out.append(Summary(group=group, n=len(rs), simpler_successes=sum(r.simpler_success for r in rs),
+                           our_successes=sum(r.our_success for r in rs), same_label=sum(e["same_label"] for e in errs),
+                           held_at_end_simpler=sum(e["held_at_end_simpler"] for e in errs),
+                           held_at_end_both=sum(e["held_at_end_simpler"] and e["held_at_end_ours"] for e in errs),
+                           worst=worst))
+    return out
+
+
+def group_of(replay: Replay) -> str:
+    """'probe' for the closing-on-nothing probes, else the coke can's orientation."""
+    return "probe" if replay.name.startswith("probe/") else replay.orientation
+
+
+def format_summaries(summaries: list[Summary]) -> str:
+    head = (f"{'group':<11} {'n':>3} {'SIMPLER':>7} {'ours':>5} {'same label':>10} {'held@80':>9} "
+            f"{'TCP mm':>7} {'TCP rad':>8} {'fingers':>8} {'object mm':>9}")
+    lines = [head, "-" * len(head)]
+    for s in summaries:
+        w = s.worst
+        lines.append(f"{s.group:<11} {s.n:>3} {s.simpler_successes:>7} {s.our_successes:>5} "
+                     f"{s.same_label:>4}/{s.n:<5} {s.held_at_end_both:>3}/{s.held_at_end_simpler:<5} "
+                     f"{w['tcp_mm']:>7.1f} {w['tcp_rad']:>8.4f} {w['finger_rad']:>8.3f} {w['obj_mm_while_grasped']:>9.1f}")
+    lines.append("held@80: ours still grasped at the last step / SIMPLER's still grasped; object: worst distance "
+                 "while SIMPLER's is grasped; fingers in rad")
+    return "\n".join(lines)

@@ -1,0 +1,105 @@
+"""The same actions give SIMPLER's outcome: replays of action sequences recorded in SIMPLER's own env.
+
+The recordings (tests/data/simpler_traces.json, a copy of ../shared/reference/simpler_traces.json, and
+tests/data/simpler_traces_validation.json, recorded for this project with other grasp parameters and random
+action sequences) hold SIMPLER's TCP, fingers and object after every control step. Tolerances are the
+grasp-fidelity acceptance criteria: closing on nothing and random sequences within 3 mm / 0.01 rad (TCP)
+and 0.03 rad (fingers) at every step; a scripted grasp gives SIMPLER's success label, keeps the object
+within 10 mm of SIMPLER's while SIMPLER's is grasped, and still holds it at the last step wherever
+SIMPLER's does. ``scripts/replay_simpler_traces.py`` replays all of them and prints the summary.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ood_bench import fidelity
+
+REFERENCE = fidelity.load_traces("reference")
+VALIDATION = fidelity.load_traces("validation")
+TCP_MM, TCP_RAD, FINGER_RAD, OBJECT_MM = 3.0, 0.01, 0.03, 10.0
+
+# a spread of positions per orientation (the file's 4x4 grid is x outer, y inner)
+EPISODES = [("reference", flag, k) for flag in ("lr_switch", "laid_vertically", "upright") for k in (0, 6, 13)]
+EPISODES += [("validation", flag, k) for flag in ("lr_switch", "upright") for k in (2, 9)]
+RANDOM = ["random_01", "random_03", "random_06"]
+
+
+@pytest.fixture(scope="module")
+def state_env():
+    from ood_bench.env import PickEnv
+
+    env = PickEnv(obs_mode="state_dict")
+    yield env
+    env.close()
+
+
+def assert_follows_simpler(replay, tcp_mm=TCP_MM, tcp_rad=TCP_RAD, finger_rad=FINGER_RAD):
+    for step, (ours, ref) in enumerate(zip(replay.ours, replay.simpler), start=1):
+        where = f"{replay.name} step {step}"
+        assert 1000 * np.linalg.norm(np.subtract(ours.tcp_p, ref["tcp_p"])) <= tcp_mm, f"{where}: TCP position"
+        assert fidelity.quat_angle(ours.tcp_q, ref["tcp_q"]) <= tcp_rad, f"{where}: TCP rotation"
+        np.testing.assert_allclose(ours.fingers, ref["fingers"], atol=finger_rad, err_msg=f"{where}: fingers")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list(REFERENCE["probes"]))
+def test_closing_on_nothing_matches_simpler(state_env, name):
+    probe = REFERENCE["probes"][name]
+    assert_follows_simpler(fidelity.replay(state_env, probe["actions"], "horizontal", fidelity.PROBE_XY,
+                                           name=name, reference=probe["steps"]))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", RANDOM)
+def test_random_action_sequence_matches_simpler(state_env, name):
+    probe = VALIDATION["probes"][name]
+    assert_follows_simpler(fidelity.replay(state_env, probe["actions"], "horizontal", probe["xy"], name=name,
+                                           reference=probe["steps"]))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("source,flag,index", EPISODES)
+def test_scripted_grasp_matches_simpler(state_env, source, flag, index):
+    episode = (REFERENCE if source == "reference" else VALIDATION)["episodes"][flag][index]
+    replay = fidelity.replay(state_env, episode["actions"], fidelity.SIMPLER_ORIENTATIONS[flag], episode["xy"],
+                             name=f"{source}/{flag}/{index}", reference=episode["steps"],
+                             reference_success=episode["success"])
+    errors = replay.errors()
+    assert replay.our_success == replay.simpler_success, f"{replay.name}: success label"
+    assert errors["obj_mm_while_grasped"] <= OBJECT_MM, f"{replay.name}: object while SIMPLER's is grasped"
+    if errors["held_at_end_simpler"]:
+        assert errors["held_at_end_ours"], f"{replay.name}: SIMPLER still holds the can at the last step"
+
+
+# ---------------------------------------------------------------- the comparison itself (fast)
+def _replay(success, tcp_offset=0.0, held=True, grasped=True, name="horizontal/00"):
+    ref = dict(tcp_p=[0.4, 0.0, 0.9], tcp_q=[1.0, 0, 0, 0], fingers=[0.7, 0.7], obj_p=[-0.3, 0.1, 0.95],
+               obj_q=[1.0, 0, 0, 0], is_grasped=grasped, success=success)
+    ours = fidelity.StepState(tcp_p=[0.4 + tcp_offset, 0.0, 0.9], tcp_q=[1.0, 0, 0, 0], fingers=[0.7, 0.72],
+                              obj_p=[-0.3 + tcp_offset, 0.1, 0.95], obj_q=[1.0, 0, 0, 0], is_grasped=held,
+                              success=success)
+    return fidelity.Replay(name=name, orientation=name.split("/")[0], xy=(-0.3, 0.1), ours=[ours], simpler=[ref],
+                           simpler_success=success, our_success=success if held else not success)
+
+
+def test_errors_measure_the_worst_step():
+    errors = _replay(True, tcp_offset=0.004).errors()
+    assert errors["tcp_mm"] == pytest.approx(4.0, abs=1e-6)
+    assert errors["obj_mm_while_grasped"] == pytest.approx(4.0, abs=1e-6)
+    assert errors["finger_rad"] == pytest.approx(0.02, abs=1e-6)
+    assert errors["same_label"] and errors["held_at_end_simpler"] and errors["held_at_end_ours"]
+
+
+def test_object_error_counts_only_while_simpler_grasps():
+    assert _replay(True, tcp_offset=0.05, grasped=False).errors()["obj_mm_while_grasped"] == 0.0
+
+
+def test_summary_counts_labels_and_holds_per_group():
+    replays = [_replay(True), _replay(True, held=False), _replay(False, name="vertical/00")]
+    groups = {s.group: s for s in fidelity.summarise(replays, group_of=fidelity.group_of)}
+    assert groups["horizontal"].n == 2 and groups["horizontal"].same_label == 1
+    assert groups["horizontal"].held_at_end_simpler == 2 and groups["horizontal"].held_at_end_both == 1
+    assert groups["vertical"].simpler_successes == 0
+    assert "horizontal" in fidelity.format_summaries(list(groups.values()))
