@@ -23,6 +23,10 @@ SIMPLER_ORIENTATIONS = {"lr_switch": "horizontal", "laid_vertically": "vertical"
 PROBE_XY = (-0.35, -0.02)
 # SIMPLER's object counts as "still in the hand" at the last step when it is grasped there
 HELD_KEY = "is_grasped"
+# An arm joint this close to its limit (rad) is in the range where SAPIEN 2's (PhysX 4's) joint limits already
+# slow it and SAPIEN 3's (PhysX 5's) do not yet: the approach to a limit is where the engines differ most
+# (README "What is matched to SIMPLER"), so the object error is also reported up to the first such step.
+LIMIT_MARGIN = 0.03
 
 
 @dataclass
@@ -34,6 +38,7 @@ class StepState:
     obj_q: list
     is_grasped: bool
     success: bool
+    arm_near_limit: bool = False
 
 
 @dataclass
@@ -50,15 +55,22 @@ class Replay:
 
     def errors(self) -> dict:
         """Worst per-step differences: TCP position (mm), TCP rotation (rad), fingers (rad), object (mm)
-        while SIMPLER's object is grasped, and whether the object is in the hand at the end in both."""
-        tcp_mm = tcp_rad = finger_rad = obj_mm_grasped = 0.0
+        while SIMPLER's object is grasped (over all steps, and before an arm joint of ours first comes within
+        ``LIMIT_MARGIN`` of its limit), and whether the object is in the hand at the end in both."""
+        tcp_mm = tcp_rad = finger_rad = obj_mm_grasped = obj_mm_before_limit = 0.0
+        reached_limit = False
         for ours, ref in zip(self.ours, self.simpler):
+            reached_limit = reached_limit or ours.arm_near_limit
             tcp_mm = max(tcp_mm, 1000 * float(np.linalg.norm(np.subtract(ours.tcp_p, ref["tcp_p"]))))
             tcp_rad = max(tcp_rad, quat_angle(ours.tcp_q, ref["tcp_q"]))
             finger_rad = max(finger_rad, float(np.max(np.abs(np.subtract(ours.fingers, ref["fingers"])))))
             if ref["is_grasped"]:
-                obj_mm_grasped = max(obj_mm_grasped, 1000 * float(np.linalg.norm(np.subtract(ours.obj_p, ref["obj_p"]))))
+                obj_mm = 1000 * float(np.linalg.norm(np.subtract(ours.obj_p, ref["obj_p"])))
+                obj_mm_grasped = max(obj_mm_grasped, obj_mm)
+                if not reached_limit:
+                    obj_mm_before_limit = max(obj_mm_before_limit, obj_mm)
         return dict(tcp_mm=tcp_mm, tcp_rad=tcp_rad, finger_rad=finger_rad, obj_mm_while_grasped=obj_mm_grasped,
+                    obj_mm_before_joint_limit=obj_mm_before_limit,
                     held_at_end_simpler=bool(self.simpler[-1][HELD_KEY]), held_at_end_ours=bool(self.ours[-1].is_grasped),
                     same_label=self.simpler_success == self.our_success)
 
@@ -107,7 +119,16 @@ def observe(env, info) -> StepState:
     tcp, obj = state["tcp_pose_at_base"], state["target_pose"]
     return StepState(tcp_p=tcp[:3].tolist(), tcp_q=tcp[3:].tolist(), fingers=state["finger_qpos"].tolist(),
                      obj_p=obj[:3].tolist(), obj_q=obj[3:].tolist(), is_grasped=bool(_item(info["is_grasped"])),
-                     success=bool(_item(info["success"])))
+                     success=bool(_item(info["success"])), arm_near_limit=arm_near_limit(env))
+
+
+def arm_near_limit(env, margin: float = LIMIT_MARGIN) -> bool:
+    """Whether any arm joint is within ``margin`` (rad) of one of its limits."""
+    agent = env.unwrapped.agent
+    arm = agent.controller.controllers["arm"].active_joint_indices.cpu().numpy()
+    qpos = agent.robot.get_qpos().cpu().numpy().reshape(-1)[arm]
+    limits = agent.robot.get_qlimits().cpu().numpy().reshape(-1, 2)[arm]
+    return bool(np.any(np.minimum(qpos - limits[:, 0], limits[:, 1] - qpos) < margin))
 
 
 def _item(value):
@@ -133,6 +154,9 @@ def replay_probes(env, traces: dict) -> list[Replay]:
             for name, p in traces.get("probes", {}).items()]
 
 
+ERROR_KEYS = ("tcp_mm", "tcp_rad", "finger_rad", "obj_mm_while_grasped", "obj_mm_before_joint_limit")
+
+
 @dataclass
 class Summary:
     group: str
@@ -155,7 +179,7 @@ def summarise(replays: list[Replay], group_of=lambda r: r.orientation) -> list[S
     out = []
     for group, rs in groups.items():
         errs = [r.errors() for r in rs]
-        worst = {k: max(e[k] for e in errs) for k in ("tcp_mm", "tcp_rad", "finger_rad", "obj_mm_while_grasped")}
+        worst = {k: max(e[k] for e in errs) for k in ERROR_KEYS}
         out.append(Summary(group=group, n=len(rs), simpler_successes=sum(r.simpler_success for r in rs),
                            our_successes=sum(r.our_success for r in rs), same_label=sum(e["same_label"] for e in errs),
                            held_at_end_simpler=sum(e["held_at_end_simpler"] for e in errs),
@@ -171,13 +195,15 @@ def group_of(replay: Replay) -> str:
 
 def format_summaries(summaries: list[Summary]) -> str:
     head = (f"{'group':<11} {'n':>3} {'SIMPLER':>7} {'ours':>5} {'same label':>10} {'held@80':>9} "
-            f"{'TCP mm':>7} {'TCP rad':>8} {'fingers':>8} {'object mm':>9}")
+            f"{'TCP mm':>7} {'TCP rad':>8} {'fingers':>8} {'object mm':>9} {'<limit':>7}")
     lines = [head, "-" * len(head)]
     for s in summaries:
         w = s.worst
         lines.append(f"{s.group:<11} {s.n:>3} {s.simpler_successes:>7} {s.our_successes:>5} "
                      f"{s.same_label:>4}/{s.n:<5} {s.held_at_end_both:>3}/{s.held_at_end_simpler:<5} "
-                     f"{w['tcp_mm']:>7.1f} {w['tcp_rad']:>8.4f} {w['finger_rad']:>8.3f} {w['obj_mm_while_grasped']:>9.1f}")
+                     f"{w['tcp_mm']:>7.1f} {w['tcp_rad']:>8.4f} {w['finger_rad']:>8.3f} {w['obj_mm_while_grasped']:>9.1f} "
+                     f"{w['obj_mm_before_joint_limit']:>7.1f}")
     lines.append("held@80: ours still grasped at the last step / SIMPLER's still grasped; object: worst distance "
-                 "while SIMPLER's is grasped; fingers in rad")
+                 "while SIMPLER's is grasped (<limit: before an arm joint comes within "
+                 f"{LIMIT_MARGIN} rad of its limit); fingers in rad")
     return "\n".join(lines)
