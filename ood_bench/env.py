@@ -127,6 +127,7 @@ class PickEnv(BaseEnv):
     # ------------------------------------------------------------------ configuration
     @property
     def _default_sim_config(self):
+        # SIMPLER runs with PCM off; on PhysX 5 PCM on reproduces its grasps (README "What is matched to SIMPLER")
         return SimConfig(
             sim_freq=PROTOCOL.sim_freq, control_freq=PROTOCOL.control_freq,
             scene_config=SceneConfig(solver_position_iterations=25, solver_velocity_iterations=1, enable_pcm=True,
