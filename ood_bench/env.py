@@ -127,9 +127,10 @@ class PickEnv(BaseEnv):
     # ------------------------------------------------------------------ configuration
     @property
     def _default_sim_config(self):
+        # SIMPLER runs with PCM off; on PhysX 5 PCM on reproduces its grasps (README "What is matched to SIMPLER")
         return SimConfig(
             sim_freq=PROTOCOL.sim_freq, control_freq=PROTOCOL.control_freq,
-            scene_config=SceneConfig(solver_position_iterations=25, solver_velocity_iterations=1, enable_pcm=False,
+            scene_config=SceneConfig(solver_position_iterations=25, solver_velocity_iterations=1, enable_pcm=True,
                                      contact_offset=0.02, enable_tgs=True),
             default_materials_config=DefaultMaterialsConfig(static_friction=1.0, dynamic_friction=1.0, restitution=0.0),
         )
