@@ -24,11 +24,12 @@ from gymnasium.utils import seeding as gym_seeding
 from mani_skill.envs.sapien_env import BaseEnv
 from mani_skill.utils.structs.types import DefaultMaterialsConfig, SceneConfig, SimConfig
 
-from . import objects, protocol, scene
+from . import footprints, objects, protocol, scene
 from .episode import (COKE_CAN_ORIENTATIONS, IDENTITY_QUAT, SIMPLER_DROP_HEIGHT, SIMPLER_XY_RANGE, EpisodeSpec,
                       PlacedObject)
 from .metrics import PickProgress, is_grasped
-from .robot import BASE_POSE, CAMERA_SIZE, CAMERA_UID, CONTROL_MODE, FINGER_LINKS, PARKED_POSE, agent_for_texture
+from .robot import (BASE_POSE, CAMERA_SIZE, CAMERA_UID, CONTROL_MODE, FINGER_LINKS, GRIPPER_BODY_LINKS, PARKED_POSE,
+                    agent_for_texture)
 from .sapien_handles import rigid_body, sapien_object
 
 PROTOCOL = protocol.default()  # the default sim and control frequency (scenes/suites.yaml)
@@ -61,7 +62,8 @@ class PickEnv(BaseEnv):
       ``obs["sensor_data"]["overhead_camera"]["rgb"]``, green-screened with SIMPLER's real photo (robot and
       objects rendered, everything else the photo), its segmentation, the agent's qpos / qvel, and in
       ``obs["extra"]`` privileged state (TCP and target poses in the robot-base frame, the target's half
-      extents and settled height, finger qpos) that only the scripted oracle reads. ``"state_dict"`` drops the
+      extents, footprint and settled height, finger qpos, the open gripper's collision shapes) that only the
+      scripted oracle reads; ``privileged_state()`` adds the other objects' footprints. ``"state_dict"`` drops the
       images; ``render_mode="rgb_array"`` returns the same green-screened frame.
     - action (7,): ``[dx, dy, dz]`` in metres in the robot-base frame, an axis-angle rotation (3) about the TCP in
       base-aligned axes, and the gripper in [-1, 1] (+1 closes), driven by SIMPLER's planner controllers
@@ -213,6 +215,9 @@ class PickEnv(BaseEnv):
         self._target_body = rigid_body(self.target)
         self._finger_bodies = {side: tuple(sapien_object(links[n]) for n in names) for side, names in FINGER_LINKS.items()}
         self._robot_bodies = set(id(sapien_object(link)) for link in self.agent.robot.get_links())
+        # each object's collision vertices in its own frame (its footprint in the privileged state)
+        self._object_points = {a.name: footprints.collision_points(rigid_body(a))
+                               for a in [self.target] + self.distractor_actors}
 
     def _settle(self, seconds: float):
         for _ in range(int(self.sim_freq * seconds)):  # as SIMPLER: int(sim_freq * t) steps at this sim_freq
@@ -242,6 +247,7 @@ class PickEnv(BaseEnv):
         self.target_height_after_settle = float(target.pose.p[0, 2])
         self.settled_poses = {actor.name: _pose7(actor.pose.sp) for actor, _, _ in placed}
         self.agent.place(BASE_POSE)
+        self.open_gripper_hulls = self._gripper_hulls_at_tcp()
         self.progress = PickProgress()
         self._last_eval = self.progress.initial_info()
 
@@ -269,6 +275,23 @@ class PickEnv(BaseEnv):
         return {side: tuple(pair_link.entity_pose.to_transformation_matrix()[:3, 1] for pair_link in pair)
                 for side, pair in self._finger_bodies.items()}
 
+    def _gripper_hulls_at_tcp(self) -> np.ndarray:
+        """Vertices of every convex collision shape of the gripper's links in the TCP frame, now (S, M, 3)."""
+        links = self.agent.robot.links_map
+        to_tcp = self.agent.tcp.pose.sp.inv().to_transformation_matrix()
+        hulls = []
+        for name in GRIPPER_BODY_LINKS:
+            link = sapien_object(links[name])
+            to_world = link.entity_pose.to_transformation_matrix()
+            hulls += [footprints.transform(to_tcp @ to_world, footprints.shape_points(shape))
+                      for shape in link.collision_shapes]
+        return footprints.padded(hulls).astype(np.float32)
+
+    def _footprint_at_base(self, actor, to_base: np.ndarray):
+        to_base_from_actor = to_base @ actor.pose.sp.to_transformation_matrix()
+        points = footprints.transform(to_base_from_actor, self._object_points[actor.name])
+        return footprints.footprint(points)
+
     def _after_control_step(self):
         impulses, touching_other = self.contact_state()
         grasped = is_grasped(impulses, self.open_directions())
@@ -287,9 +310,19 @@ class PickEnv(BaseEnv):
 
     # ------------------------------------------------------------------ observation
     def privileged_state(self) -> dict:
-        """Simulator state for the scripted policy and for tests (numpy, robot-base frame where noted)."""
+        """Simulator state for the scripted policy and for tests (numpy, robot-base frame where noted).
+
+        Besides the TCP and the target pose: the open gripper (``open_gripper_hulls_at_tcp``: the vertices of each of
+        its links' convex collision shapes in the TCP frame, S x M x 3, taken at the initial qpos) and where the
+        objects are (``target_footprint_at_base`` and, N x ..., ``obstacle_footprints_at_base``: plan-view polygons,
+        ``*_z_range_at_base``: [bottom, top]; ``ood_bench/footprints.py``). The obstacles are every other object,
+        none without distractors; their count varies between episodes, so they stay out of ``obs["extra"]``.
+        """
         base = self.agent.base_pose()
         target_pose = self.target.pose.sp
+        to_base = base.inv().to_transformation_matrix()
+        target_footprint, target_z = self._footprint_at_base(self.target, to_base)
+        obstacles = [self._footprint_at_base(a, to_base) for a in self.distractor_actors]
         return dict(
             tcp_pose_at_base=_pose7(self.agent.tcp_pose_at_base()),
             target_pose_at_base=_pose7(base.inv() * target_pose),
@@ -298,10 +331,19 @@ class PickEnv(BaseEnv):
             target_height_after_settle=np.float32(self.target_height_after_settle),
             finger_qpos=self.agent.finger_qpos().astype(np.float32),
             base_pose=_pose7(base),
+            open_gripper_hulls_at_tcp=self.open_gripper_hulls,
+            target_footprint_at_base=target_footprint.astype(np.float32),
+            target_z_range_at_base=target_z.astype(np.float32),
+            obstacle_footprints_at_base=np.array([f for f, _ in obstacles], dtype=np.float32).reshape(
+                -1, footprints.DIRECTIONS, 2),
+            obstacle_z_ranges_at_base=np.array([z for _, z in obstacles], dtype=np.float32).reshape(-1, 2),
         )
 
+    OBSTACLE_STATE = ("obstacle_footprints_at_base", "obstacle_z_ranges_at_base")  # sizes vary: not in obs["extra"]
+
     def _get_obs_extra(self, info: dict):
-        return {k: torch.tensor(np.asarray(v)).reshape(1, -1) for k, v in self.privileged_state().items()}  # copies
+        return {k: torch.tensor(np.asarray(v)).reshape(1, -1) for k, v in self.privileged_state().items()
+                if k not in self.OBSTACLE_STATE}  # copies
 
     def _get_obs_sensor_data(self, apply_texture_transforms: bool = True) -> dict:
         obs = super()._get_obs_sensor_data(apply_texture_transforms)

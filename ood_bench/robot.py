@@ -59,6 +59,8 @@ FINGER_LINKS = {"left": ("link_finger_left", "link_finger_tip_left"),
                 "right": ("link_finger_right", "link_finger_tip_right")}
 FINGER_CONTACT_LINKS = [name for pair in FINGER_LINKS.values() for name in pair] + [
     "link_finger_nail_left", "link_finger_nail_right"]
+# the links that come near the objects on the table as the gripper reaches down (the scripted oracle keeps them clear)
+GRIPPER_BODY_LINKS = ["link_wrist", "link_gripper"] + FINGER_CONTACT_LINKS
 TCP_LINK = "link_gripper_tcp"
 CAMERA_UID = "overhead_camera"
 CAMERA_INTRINSIC = np.array([[425.0, 0.0, 320.0], [0.0, 425.0, 256.0], [0.0, 0.0, 1.0]])

@@ -85,6 +85,28 @@ def test_ood_targets_rest_in_their_canonical_pose(env, target):
     assert pose[2] - TABLE_TOP_Z == pytest.approx(env.object_half_extents[target][2], abs=0.01)
 
 
+def test_privileged_state_describes_the_objects_and_the_open_gripper(env):
+    episode = suites.find_episode("distractor/pear/012")
+    obs, _ = env.reset(options={"episode": episode.spec})
+    state = env.privileged_state()
+    base = env.agent.base_pose()
+    n = len(episode.spec.distractors)
+    assert state["obstacle_footprints_at_base"].shape == (n, 16, 2) and state["obstacle_z_ranges_at_base"].shape == (n, 2)
+    assert not set(env.OBSTACLE_STATE) & set(obs["extra"])  # their size varies between episodes
+    for actor, footprint, (bottom, top) in zip(env.distractor_actors, state["obstacle_footprints_at_base"],
+                                               state["obstacle_z_ranges_at_base"]):
+        centre = (base.inv() * actor.pose.sp).p
+        half = env.object_half_extents[actor.name]
+        reach = np.linalg.norm(footprint - centre[:2], axis=1)  # the polygon holds the object's outline, no more
+        assert reach.min() >= 0.8 * min(half[0], half[2]) and reach.max() <= 1.1 * np.linalg.norm(half[:2])
+        assert bottom == pytest.approx(TABLE_TOP_Z - base.p[2], abs=0.004) and top > bottom + 0.02
+    hulls = state["open_gripper_hulls_at_tcp"]  # fingertips about 11 cm either side of the TCP, above it
+    assert hulls.shape[0] == 9 and hulls[..., 1].max() == pytest.approx(0.107, abs=0.005)
+    assert hulls[..., 1].min() == pytest.approx(-0.111, abs=0.005) and hulls[..., 2].max() < -0.02
+    env.reset(options={"episode": suites.find_episode("single/pear/012").spec})
+    assert env.privileged_state()["obstacle_footprints_at_base"].shape == (0, 16, 2)
+
+
 def test_gym_make_from_another_project():
     import gymnasium as gym
 
