@@ -29,8 +29,9 @@ pitch_max_rad: 0.0  # ... plus up to this much more ...
 pitch_x0_m: 0.5  # ... growing linearly from this base-frame target x ...
 pitch_gain: 5.0  # ... at this rate (1/m) up to pitch_max_rad
 yaw_axis: tool  # "tool": turn about the gripper's approach axis; "base": about the vertical
-turn_sign: auto  # for a 90-degree turn: "auto" (from the target's side), "+" or "-"
+turn_sign: "-"  # a quarter turn about the approach axis goes this way: "+", "-" or "auto" (the smaller turn)
 width_tie_m: 0.004  # closing directions this close to the narrowest count as equally narrow
+turn_step_deg: 2.5  # candidate closing directions every this many degrees
 approach_steps: 30  # at most, per attempt
 descend_steps: 12  # at most, per attempt
 lift_check_steps: 8  # after this many lift steps, an object not lifted by lift_check_m means a retry ...
@@ -38,10 +39,19 @@ lift_check_m: 0.01
 empty_check_steps: 2  # ... and so do fingers closed on nothing after this many
 empty_finger_qpos: 1.0  # mean finger joint position above which the gripper holds nothing
 stall_motion_m: 0.002  # a command that moves the TCP less than this has stalled (IK failure)
-stall_hover_drop_m: 0.03  # on a stall while approaching, come in this much lower
+stall_hover_drop_m: 0.03  # on a stall while approaching, come in this much lower (or pass this much lower)
 success_height_m: 0.025  # object this high above where it settled ...
 success_steps: 7  # ... for this many steps: done, hold still
 retry: true
 retry_min_steps_left: 22  # no retry when fewer steps than this are left
 release_steps: 2  # gripper -1 (and back up) for this many steps before a retry
 retry_hover_m: 0.05
+# Among distractors (ood_bench/policies/clearance.py: the objects' and the open gripper's shapes, privileged state)
+max_grasp_width_m: 0.11  # to keep clear of a neighbour, close across any side up to this wide (open fingers: 0.14) ...
+width_cost_per_m: 20.0  # ... at a cost of this many radians of turn per metre of half width more than the narrowest
+grasp_clearance_m: [0.03, 0.015, 0.008]  # the open gripper this far from every neighbour at the grasp pose, level by level
+avoid_pitch_rad: [0.09, -0.09, -0.17]  # where pitch_base_rad leaves no room: other tilts of the approach axis ...
+avoid_shift_m: [0.012, -0.012]  # ... and grasp points shifted this far across the fingers
+shift_cost_per_m: 10.0  # a shift costs as much as this many radians of turn per metre
+pass_margin_m: 0.012  # while approaching, a gripper part within this of an object in plan view ...
+pass_height_m: 0.015  # ... passes at least this far above it

@@ -11,6 +11,15 @@ error to the phase's goal (the controller lags its command, so a constant goal c
 overshoot). The object's height is watched during the lift: if it stays on the table the gripper opens,
 backs up and tries again from the object's new pose, as long as the episode's step budget allows; once it has been
 held up for a few steps the policy holds still.
+
+Among distractors the open gripper must not land on a neighbour (``clearance``: footprints and heights of the
+objects and of the gripper's collision shapes, from the privileged state). Every closing direction is scored
+by how far the open gripper at its grasp pose stays from the neighbours; the policy takes the smallest turn
+across the narrowest side that leaves ``grasp_clearance_m`` (each level in turn), then across a wider side, and
+where the usual approach leaves no room also tilts the approach axis (``avoid_pitch_rad``) and shifts the grasp
+point across the fingers (``avoid_shift_m``). On the way there the gripper passes ``pass_height_m`` above
+anything it would otherwise sweep through, rising first where it is too low (and, where the arm cannot reach
+that high, lower by ``stall_hover_drop_m`` at each stall).
 """
 
 from __future__ import annotations
@@ -20,55 +29,9 @@ from typing import Any
 import numpy as np
 
 from .. import protocol
+from . import clearance
 from .base import Policy, PolicyError, _jsonable
-
-
-def quat_to_matrix(q) -> np.ndarray:
-    w, x, y, z = np.asarray(q, dtype=np.float64) / np.linalg.norm(q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
-
-
-def matrix_to_rotvec(m: np.ndarray) -> np.ndarray:
-    cos = np.clip((np.trace(m) - 1) / 2, -1.0, 1.0)
-    angle = np.arccos(cos)
-    if angle < 1e-9:
-        return np.zeros(3)
-    if np.pi - angle < 1e-6:  # 180 degrees: axis from the symmetric part
-        axis = np.sqrt(np.maximum((np.diag(m) + 1) / 2, 0))
-        axis *= np.sign([1, m[0, 1] + 1e-12, m[0, 2] + 1e-12])
-        return axis / np.linalg.norm(axis) * angle
-    axis = np.array([m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]]) / (2 * np.sin(angle))
-    return axis * angle
-
-
-def rot_z(theta: float) -> np.ndarray:
-    c, s = np.cos(theta), np.sin(theta)
-    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
-
-
-def rot_y(theta: float) -> np.ndarray:
-    c, s = np.cos(theta), np.sin(theta)
-    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
-
-
-def horizontal_extents(rotation: np.ndarray, half_extents) -> np.ndarray:
-    """Half extents of an oriented box along the base frame's x and y axes."""
-    return np.abs(rotation[:2, :]) @ np.asarray(half_extents, dtype=np.float64)
-
-
-def half_width_along(rotation: np.ndarray, half_extents, angle: float) -> float:
-    """Half extent of an oriented box along the horizontal direction at ``angle`` (base frame)."""
-    u = np.array([np.cos(angle), np.sin(angle), 0.0])
-    return float(np.abs(u @ rotation) @ np.asarray(half_extents, dtype=np.float64))
-
-
-def wrap_half_turn(angle):
-    """Wrap to [-pi/2, pi/2): closing directions are the same modulo pi."""
-    return (np.asarray(angle) + np.pi / 2) % np.pi - np.pi / 2
+from .rotations import half_width_along, matrix_to_rotvec, quat_to_matrix, rot_y, rot_z, wrap_half_turn
 
 
 class ScriptedPolicy(Policy):
@@ -112,6 +75,15 @@ class ScriptedPolicy(Policy):
         self.yaw_axis = str(c["yaw_axis"])
         self.turn_sign = str(c["turn_sign"])
         self.width_tie = float(c["width_tie_m"])
+        self.max_grasp_width = float(c["max_grasp_width_m"])
+        self.width_cost = float(c["width_cost_per_m"])
+        self.turn_step = float(c["turn_step_deg"])
+        self.grasp_clearance = [float(v) for v in np.ravel(c["grasp_clearance_m"])]
+        self.avoid_pitch = [float(v) for v in np.ravel(c["avoid_pitch_rad"])]
+        self.avoid_shift = [float(v) for v in np.ravel(c["avoid_shift_m"])]
+        self.shift_cost = float(c["shift_cost_per_m"])
+        self.pass_margin = float(c["pass_margin_m"])
+        self.pass_height = float(c["pass_height_m"])
         self.phase_limits = dict(approach=int(c["approach_steps"]), descend=int(c["descend_steps"]))
         self.lift_check_steps = int(c["lift_check_steps"])
         self.lift_check = float(c["lift_check_m"])
@@ -144,6 +116,10 @@ class ScriptedPolicy(Policy):
         self.lifted_steps = 0
         self.yaw = 0.0
         self.reference_rotation = None
+        self.grasp_gap = np.inf
+        self.grasp_shift = 0.0
+        self.pass_relief = 0.0  # how much lower than pass_height_m the arm's reach lets it pass
+        self._raised = False
         self.hover_now = self.hover
         self.descend_stalls = 0
         self._previous = None
@@ -165,45 +141,106 @@ class ScriptedPolicy(Policy):
         return tcp_rotation @ rot_z(yaw)  # about the TCP's own z (approach) axis
 
     def _plan_grasp(self, state: dict, tcp_rotation: np.ndarray):
+        """Choose the gripper's orientation and the grasp point: close across the target's narrowest side with the
+        smallest turn, keeping the open gripper clear of the neighbours; where the robot's usual approach leaves
+        no room, also try other tilts of the approach axis and grasp points shifted across the fingers."""
+        if self.reference_rotation is None:
+            self.reference_rotation = tcp_rotation.copy()  # the robot's initial gripper orientation
+        obstacles = clearance.objects_in(state)
+        first = self._candidates(state, obstacles, [self.pitch_base], [0.0])
+        k = self._choose(first, self.grasp_clearance[:1])
+        if k is None:
+            more = self._candidates(state, obstacles, self.avoid_pitch, [0.0, *self.avoid_shift])
+            options = {key: np.concatenate([first[key], more[key]]) for key in first}
+            k = self._choose(options, self.grasp_clearance)
+            first = options
+        if k is None:  # no way with room: the one that leaves the most
+            k = int(np.argmax(np.where(first["graspable"], first["gap"] - 1e-3 * first["cost"], -np.inf)))
+        self.yaw = float(first["yaw"][k])
+        self.grasp_gap = float(first["gap"][k])
+        self.grasp_shift = float(first["shift"][k])
+        self.goal_rotation = first["rotation"][k]
+        self._set_grasp_point(state)
+
+    def _candidates(self, state: dict, obstacles, pitches, shifts) -> dict:
+        """Every closing direction for each approach tilt and grasp shift, with the target's half width across it,
+        the open gripper's clearance from the neighbours and a cost (the turn, the change of tilt, the shift)."""
         target = np.asarray(state["target_pose_at_base"], dtype=np.float64)
         half = np.asarray(state["target_half_extents"], dtype=np.float64)
         obj_rotation = quat_to_matrix(target[3:7])
-        if self.reference_rotation is None:
-            self.reference_rotation = tcp_rotation.copy()  # the robot's initial gripper orientation
-        # pitch the approach axis forward for far targets: keeps the wrist off its joint limit
-        pitch = -float(np.clip(self.pitch_gain * (target[0] - self.pitch_x0), 0.0, 1.0)) * self.pitch_max
-        pitch -= self.pitch_base
-        tcp_rotation = rot_y(pitch) @ self.reference_rotation
-        current = self._closing_angle(tcp_rotation)
-        # candidate closing directions, as turns from the current one (modulo pi)
-        turns = np.deg2rad(np.arange(-90, 90, 2.5))
-        widths = np.array([half_width_along(obj_rotation, half, current + t) for t in turns])
-        ok = widths <= widths.min() + self.width_tie
-        if ok.all():  # round or square in plan view: no turn
-            turn = 0.0
-        else:
-            cost = np.abs(turns) - 1e-3 * (turns if self.turn_sign != "-" else -turns)  # ties: prefer +
-            if self.turn_sign == "auto":
-                # a target to the robot's left (base y > 0) is reached more easily turned one way
-                pref = -1.0 if target[1] > 0 else 1.0
-                cost = np.abs(turns) - 1e-3 * pref * turns
-            cost[~ok] = np.inf
-            turn = float(turns[np.argmin(cost)])
-            if self.turn_sign in ("+", "-") and abs(abs(turn) - np.pi / 2) < 0.2:
-                turn = abs(turn) * (1.0 if self.turn_sign == "+" else -1.0)
-        self.yaw = self._solve_yaw(tcp_rotation, current, turn)
-        self.goal_rotation = self._turned(tcp_rotation, self.yaw)
-        self._set_grasp_point(state)
+        hulls = state.get("open_gripper_hulls_at_tcp")
+        # the smallest turn; ties: for a target to the robot's left (base y > 0) the one turning the other way
+        pref = -1.0 if target[1] > 0 else 1.0
+        turns = np.deg2rad(np.arange(-90, 90, self.turn_step))
+        out = {key: [] for key in ("yaw", "rotation", "shift", "gap", "cost", "width")}
+        for pitch_base in pitches:
+            # pitch the approach axis forward for far targets: keeps the wrist off its joint limit
+            pitch = -float(np.clip(self.pitch_gain * (target[0] - self.pitch_x0), 0.0, 1.0)) * self.pitch_max
+            pitch -= pitch_base
+            tilted = rot_y(pitch) @ self.reference_rotation
+            current = self._closing_angle(tilted)
+            yaws = self._solve_yaws(tilted, current, turns)
+            widths = np.array([half_width_along(obj_rotation, half, current + t) for t in turns])
+            for shift in shifts:
+                for turn, yaw, width in zip(turns, yaws, widths):
+                    rotation = self._turned(tilted, yaw)
+                    gap = np.inf
+                    if obstacles and hulls is not None:
+                        grasp = self._grasp_point(state, rotation, shift)
+                        gap = clearance.clearance(clearance.gripper_bodies(grasp, rotation, hulls), obstacles)
+                    cost = abs(turn) - 1e-3 * pref * turn + abs(pitch_base - self.pitch_base) \
+                        + self.shift_cost * abs(shift)
+                    for key, value in zip(out, (yaw, rotation, shift, gap, cost, width)):
+                        out[key].append(value)
+        out = {key: np.asarray(value) for key, value in out.items()}
+        narrowest = out["width"].min()
+        out["narrow"] = out["width"] <= narrowest + self.width_tie
+        out["graspable"] = 2 * out["width"] <= max(self.max_grasp_width, 2 * narrowest)
+        out["cost"] = out["cost"] + self.width_cost * (out["width"] - narrowest)
+        return out
 
-    def _solve_yaw(self, tcp_rotation, current, turn) -> float:
-        if self.yaw_axis == "base" or abs(turn) < 1e-9:
-            return turn
-        # turning about the tilted approach axis: find the yaw whose closing direction lands at current + turn
-        yaws = turn + np.deg2rad(np.linspace(-20, 20, 161))
-        errs = [abs(wrap_half_turn(self._closing_angle(self._turned(tcp_rotation, y)) - current - turn)) for y in yaws]
-        return float(yaws[int(np.argmin(errs))])
+    def _choose(self, options: dict, clearances) -> int | None:
+        """The cheapest option across the narrowest side with each clearance in turn, then across any graspable
+        side; None if none has the last clearance."""
+        for needed in clearances:
+            for allowed in (options["narrow"], options["graspable"]):
+                pool = allowed & (options["gap"] >= needed)
+                if pool.any():
+                    return int(np.argmin(np.where(pool, options["cost"], np.inf)))
+        return None
+
+    def _solve_yaws(self, tcp_rotation, current, turns) -> np.ndarray:
+        """The yaw that turns the closing direction by each of ``turns`` (modulo pi) from ``current``: of the two
+        that do, the smaller, or for a quarter turn the one ``turn_sign`` names."""
+        turns = np.asarray(turns, dtype=np.float64)
+        if self.yaw_axis == "base":
+            return turns
+        # turning about the tilted approach axis (which points down: the closing direction turns the other way,
+        # and not quite evenly): search a fine grid of yaws for those whose closing direction lands at
+        # current + turn, one turning each way
+        yaws = np.deg2rad(np.arange(-135.0, 135.0 + 1e-9, 0.25))
+        closing = -np.sin(yaws)[:, None] * tcp_rotation[:, 0] + np.cos(yaws)[:, None] * tcp_rotation[:, 1]
+        angles = np.arctan2(closing[:, 1], closing[:, 0])
+        errors = np.abs(wrap_half_turn(angles[None, :] - current - turns[:, None]))
+        positive = np.where(yaws[None, :] >= 0, errors, np.inf)
+        negative = np.where(yaws[None, :] <= 0, errors, np.inf)
+        up, down = yaws[np.argmin(positive, axis=1)], yaws[np.argmin(negative, axis=1)]
+        found_up = np.min(positive, axis=1) < np.deg2rad(1.0)
+        found_down = np.min(negative, axis=1) < np.deg2rad(1.0)
+        smaller = np.where(found_up & (~found_down | (up < -down)), up, down)
+        if self.turn_sign == "auto":
+            named = smaller
+        else:
+            named = np.where(found_up & (self.turn_sign == "+") | ~found_down, up, down)
+        quarter = np.abs(np.abs(turns) - np.pi / 2) < 0.2
+        return np.where(np.abs(turns) < 1e-9, 0.0, np.where(quarter, named, smaller))
 
     def _set_grasp_point(self, state: dict):
+        self.grasp_point = self._grasp_point(state, self.goal_rotation, self.grasp_shift)
+
+    def _grasp_point(self, state: dict, rotation: np.ndarray, shift: float = 0.0) -> np.ndarray:
+        """Where the TCP goes to close on the target with the gripper turned to ``rotation``, ``shift`` along the
+        gripper's x axis (across the fingers)."""
         target = np.asarray(state["target_pose_at_base"], dtype=np.float64)
         half = np.asarray(state["target_half_extents"], dtype=np.float64)
         obj_rotation = quat_to_matrix(target[3:7])
@@ -211,15 +248,16 @@ class ScriptedPolicy(Policy):
         grasp = target[:3].copy()
         # the fingers close a few cm above the TCP along the (tilted) approach axis: shift the TCP so that the
         # point where they meet is above the target's centre, plus a fixed offset in the base frame
-        grasp[:2] += self.grasp_offset + self.tilt_compensation * self.goal_rotation[:2, 2]
+        grasp[:2] += self.grasp_offset + self.tilt_compensation * rotation[:2, 2]
         # and where the target's centre should be in the gripper's own x (across the fingers) and y (closing) axes
-        grasp[:2] -= self.goal_rotation[:2, :2] @ self.object_in_tool
+        grasp[:2] -= rotation[:2, :2] @ self.object_in_tool
+        grasp[:2] += shift * rotation[:2, 0]
         bottom, top = target[2] - half_height, target[2] + half_height
         z = grasp[2] - self.grasp_depth
         z = max(z, top - self.palm_clearance)
         z = max(z, bottom + self.table_clearance)
         grasp[2] = z
-        self.grasp_point = grasp
+        return grasp
 
     # ------------------------------------------------------------------ control
     def _move(self, tcp_pos, tcp_rotation, goal_pos, max_translation=None) -> np.ndarray:
@@ -233,6 +271,16 @@ class ScriptedPolicy(Policy):
         if angle > self.max_rotation:
             rot *= self.max_rotation / angle
         return np.concatenate([delta, rot])
+
+    def _pass_above(self, state: dict, tcp_pos, tcp_rotation, goal) -> np.ndarray:
+        """The approach goal, raised (or the way to it shortened) so that the open gripper, turned as now and as at
+        the grasp, passes above what lies on the way (``clearance.pass_above``)."""
+        hulls = state.get("open_gripper_hulls_at_tcp")
+        if hulls is None:
+            return goal
+        return clearance.pass_above(tcp_pos, goal, (tcp_rotation, self.goal_rotation), hulls,
+                                    clearance.objects_in(state, with_target=True), self.grasp_point,
+                                    self.goal_rotation, self.pass_margin, self.pass_height, self.pass_relief)
 
     def _rotation_error(self, tcp_rotation) -> float:
         return float(np.linalg.norm(matrix_to_rotvec(self.goal_rotation @ tcp_rotation.T)))
@@ -265,11 +313,16 @@ class ScriptedPolicy(Policy):
         if self.phase == "approach":
             self._set_grasp_point(state)  # follow the target until the gripper goes down
             if stalled:  # a pose high above a far target can be out of reach: come in lower
-                self.hover_now = max(0.0, self.hover_now - self.stall_hover_drop)
+                if self._raised:  # ... even where that passes lower above what lies on the way
+                    self.pass_relief += self.stall_hover_drop
+                else:
+                    self.hover_now = max(0.0, self.hover_now - self.stall_hover_drop)
             horizontal = np.linalg.norm(self.grasp_point[:2] - tcp_pos[:2])
-            goal = self.grasp_point + np.array([0.0, 0.0, min(self.hover_now, self.funnel_gain * horizontal)])
+            funnel = self.grasp_point + np.array([0.0, 0.0, min(self.hover_now, self.funnel_gain * horizontal)])
+            goal = self._pass_above(state, tcp_pos, tcp_rotation, funnel)
+            self._raised = bool(goal[2] > funnel[2] + 1e-3)
             arm = self._move(tcp_pos, tcp_rotation, goal)
-            near = np.linalg.norm(goal - tcp_pos) < max(2 * self.position_tolerance, 0.2 * self.hover_now)
+            near = np.linalg.norm(funnel - tcp_pos) < max(2 * self.position_tolerance, 0.2 * self.hover_now)
             if (near and self._rotation_error(tcp_rotation) < self.rotation_tolerance) \
                     or self.phase_steps >= self.phase_limits["approach"]:
                 self._next("descend")
@@ -305,6 +358,7 @@ class ScriptedPolicy(Policy):
                 self.attempts += 1
                 self._plan_grasp(state, tcp_rotation)
                 self.hover_now = self.retry_hover
+                self.pass_relief = 0.0
                 self._next("approach")
         else:  # hold
             arm = self._move(tcp_pos, tcp_rotation, self.hold_goal)
