@@ -69,6 +69,26 @@ def test_gap_is_the_signed_plan_view_distance():
     assert clearance.gap(a, clearance.object_body(square(0.015, 0, 0.01), [0, 0.1])) == pytest.approx(-0.005)
 
 
+def test_extent_along_a_direction():
+    rectangle = np.array([[0.47, 0.09], [0.53, 0.09], [0.53, 0.11], [0.47, 0.11]])  # 6 x 2 cm
+    half, middle = clearance.extent_along(rectangle, [1, 0])
+    assert (half, middle) == (pytest.approx(0.03), pytest.approx(0.5))
+    assert clearance.extent_along(rectangle, [0, 2])[0] == pytest.approx(0.01)
+
+
+def test_the_fingers_close_across_the_targets_narrowest_side_and_meet_it_midway():
+    oval = np.array([[0.55 + 0.05 * np.cos(a), 0.03 * np.sin(a), TABLE_Z] for a in np.linspace(0, 2 * np.pi, 32)])
+    centred, shifted = state((0.55, 0.0)), state((0.55, 0.0))
+    centred["target_footprint_at_base"] = footprints.footprint(oval)[0]
+    shifted["target_footprint_at_base"] = footprints.footprint(oval)[0] + [0.0, 0.02]  # the pose's centre is off
+    policy, other = planned(centred), planned(shifted)
+    closing = policy.goal_rotation[:2, 1] / np.linalg.norm(policy.goal_rotation[:2, 1])
+    assert abs(closing[1]) > np.cos(np.deg2rad(25))  # across the oval's 6 cm side (base y), not its 10 cm one
+    assert clearance.extent_along(centred["target_footprint_at_base"], closing)[0] <= 0.0305 + policy.width_tie
+    assert np.allclose(other.goal_rotation, policy.goal_rotation)
+    assert (other.grasp_point - policy.grasp_point)[:2] @ closing == pytest.approx(0.02 * closing[1], abs=1e-6)
+
+
 def test_a_gripper_body_is_cut_at_an_obstacles_top():
     slanted = box((0, 0, 0), (0.1, 0.01, 0.1))
     slanted[:, 0] += slanted[:, 2]  # leans over +x as it rises

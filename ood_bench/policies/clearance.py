@@ -78,6 +78,13 @@ def objects_in(state: dict, with_target: bool = False) -> list[Body]:
     return [object_body(f, z) for f, z in zip(footprints, z_ranges)]
 
 
+def extent_along(footprint, direction) -> tuple[float, float]:
+    """(half the width of a footprint polygon along a horizontal ``direction``, where its middle lies along it)."""
+    u = np.asarray(direction, dtype=np.float64)[:2]
+    along = np.asarray(footprint, dtype=np.float64) @ (u / np.linalg.norm(u))
+    return float(along.max() - along.min()) / 2, float(along.max() + along.min()) / 2
+
+
 def gap(a: Body, b: Body) -> float:
     """Signed plan-view distance between two bodies' footprints: apart by this much, or overlapping by minus it."""
     return float(np.max(-a.support - b.support[_OPPOSITE]))

@@ -180,7 +180,7 @@ class ScriptedPolicy(Policy):
             tilted = rot_y(pitch) @ self.reference_rotation
             current = self._closing_angle(tilted)
             yaws = self._solve_yaws(tilted, current, turns)
-            widths = np.array([half_width_along(obj_rotation, half, current + t) for t in turns])
+            widths = np.array([self._target_width(state, obj_rotation, half, current + t) for t in turns])
             for shift in shifts:
                 for turn, yaw, width in zip(turns, yaws, widths):
                     rotation = self._turned(tilted, yaw)
@@ -238,6 +238,13 @@ class ScriptedPolicy(Policy):
     def _set_grasp_point(self, state: dict):
         self.grasp_point = self._grasp_point(state, self.goal_rotation, self.grasp_shift)
 
+    @staticmethod
+    def _target_width(state: dict, obj_rotation, half, angle: float) -> float:
+        """The target's half width along the horizontal direction at ``angle``: of its footprint, or its box."""
+        if "target_footprint_at_base" in state:
+            return clearance.extent_along(state["target_footprint_at_base"], [np.cos(angle), np.sin(angle)])[0]
+        return half_width_along(obj_rotation, half, angle)
+
     def _grasp_point(self, state: dict, rotation: np.ndarray, shift: float = 0.0) -> np.ndarray:
         """Where the TCP goes to close on the target with the gripper turned to ``rotation``, ``shift`` along the
         gripper's x axis (across the fingers)."""
@@ -246,6 +253,10 @@ class ScriptedPolicy(Policy):
         obj_rotation = quat_to_matrix(target[3:7])
         half_height = float(np.abs(obj_rotation[2, :]) @ half)
         grasp = target[:3].copy()
+        if "target_footprint_at_base" in state:  # midway between where the fingers meet the target
+            closing = rotation[:2, 1] / np.linalg.norm(rotation[:2, 1])
+            middle = clearance.extent_along(state["target_footprint_at_base"], closing)[1]
+            grasp[:2] += (middle - grasp[:2] @ closing) * closing
         # the fingers close a few cm above the TCP along the (tilted) approach axis: shift the TCP so that the
         # point where they meet is above the target's centre, plus a fixed offset in the base frame
         grasp[:2] += self.grasp_offset + self.tilt_compensation * rotation[:2, 2]
