@@ -6,10 +6,9 @@ xy and orientation, robot texture variant, distractors with poses, seed): the ob
 observation is rendered with no further simulation step. The observation's overhead image is
 green-screened with SIMPLER's real photo: robot and objects stay rendered, table and floor are replaced.
 
-Physics and control run at the benchmark protocol's frequencies (``scenes/suites.yaml``: 513 Hz and 3 Hz,
-SIMPLER's RT-1 / OpenVLA protocol); a policy published with another protocol gets it through ManiSkill's
-``sim_config``: ``PickEnv(sim_config=dict(sim_freq=501, control_freq=3))`` (Octo), which also sets the
-settling time steps and the controller's substeps.
+Physics and control run at the protocol's frequencies (``scenes/suites.yaml``: 513 Hz and 3 Hz, SIMPLER's
+RT-1 / OpenVLA protocol); another protocol comes through ManiSkill's ``sim_config``, e.g. Octo's
+``PickEnv(sim_config=dict(sim_freq=501, control_freq=3))``, which also sets settling steps and substeps.
 
 Reset options: ``{"episode": EpisodeSpec | dict}``, or partial overrides of the env's defaults:
 ``{"obj_init_xy": (x, y), "robot_texture": str, "orientation": str}``.
