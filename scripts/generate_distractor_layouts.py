@@ -2,8 +2,10 @@
 suite: scenes/distractor_layouts.json), one checked layout per episode.
 
     python scripts/generate_distractor_layouts.py [--seed 20240915] [--only distractor/pear/000]
+    python scripts/generate_distractor_layouts.py --resettle   # after a change to the physics
 
-Run once; the result is committed and only read at run time. Each candidate layout is sampled
+Run once; the result is committed and only read at run time. ``--resettle`` keeps every layout's drop poses,
+simulates and checks it again and records where it settles now; only a layout that fails a check is resampled. Each candidate layout is sampled
 (``ood_bench.layouts``), then simulated in the real env: it is rejected if objects start overlapping,
 if any object settles more than 3 cm from where it was dropped or off the table, if anything moves when
 the robot is placed and one zero action is applied, or if less than 30% of the target stays visible in
@@ -79,6 +81,8 @@ def main() -> None:
     parser.add_argument("--suite", default="distractor", help="a suite with layouts in scenes/suites.yaml")
     parser.add_argument("--out", type=Path, help="default: the suite's layouts file in scenes/")
     parser.add_argument("--tries", type=int, default=24)
+    parser.add_argument("--resettle", action="store_true",
+                        help="keep the committed drop poses: re-check and re-record the settled poses, resample failures")
     args = parser.parse_args()
     args.out = args.out or ROOT / "scenes" / suites.suites_file()["suites"][args.suite]["layouts"]
 
@@ -90,8 +94,9 @@ def main() -> None:
                     "scripts/generate_distractor_layouts.py and checked in simulation. xy and quat (wxyz) are the "
                     "drop poses; 'settled' the poses [x, y, z, qw, qx, qy, qz] after SIMPLER's settling.",
            "seed": args.seed, "episodes": {}}
-    if args.out.exists() and args.only:
+    if args.out.exists() and (args.only or args.resettle):
         out = json.loads(args.out.read_text())
+    committed = {e.id: e for e in suites.expand(args.suite)} if args.resettle else {}
     env = PickEnv()
     rng = np.random.default_rng(args.seed)
     baseline: dict[tuple, dict] = {}
@@ -106,6 +111,14 @@ def main() -> None:
         if key not in baseline:
             obs, _ = env.reset(options={"episode": single.spec})
             baseline[key] = dict(pixels=env.target_pixel_count(obs), target_pose=env.settled_poses[target].astype(float))
+        if eid in committed:
+            ok, why, extra = check(env, committed[eid].spec, baseline[key], lenient=True)
+            if ok:
+                out["episodes"][eid].update(extra)
+                print(f"{eid}: committed layout re-settled, target {extra['target_visible_fraction']:.0%} visible "
+                      f"[{time.time() - t0:.0f} s]", flush=True)
+                continue
+            print(f"{eid}: committed layout rejected ({why}), resampling", flush=True)
         for attempt in range(args.tries):
             layout = sample_layout(rng, single.spec.target.xy, float(max(half[0], half[1])), model.kind, pool,
                                    target_height=float(2 * half[2]))

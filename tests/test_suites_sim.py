@@ -34,7 +34,8 @@ def test_every_ood_episode_settles_as_recorded_with_the_target_visible(env):
         for name, pose in env.settled_poses.items():
             if np.linalg.norm(pose[:3] - np.asarray(recorded[name][:3])) > 2e-3:
                 problems.append(f"{episode.id}: {name} settled {np.linalg.norm(pose[:3] - recorded[name][:3]):.4f} m "
-                                f"from its recorded pose")
+                                f"from its recorded pose (physics changed? scripts/generate_distractor_layouts.py "
+                                f"--resettle)")
         # no interpenetration: no contact between objects deeper than 2 mm after settling
         for contact in env.scene.px.get_contacts():
             depth = min((p.separation for p in contact.points), default=0.0)
