@@ -11,7 +11,9 @@ on Ray actors); each yields (episode id, outcome) as episodes finish and says ho
 
 from __future__ import annotations
 
+import multiprocessing
 import os
+import threading
 from collections.abc import Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
@@ -102,8 +104,6 @@ class ProcessExecutor:
     """The episodes spread over ``workers`` processes of this machine, each with its own env and policy."""
 
     def __init__(self, spec: WorkerSpec, workers: int) -> None:
-        import multiprocessing
-
         self.parallel = workers
         self.pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
                                         initializer=_init_process_worker, initargs=(spec,))
@@ -121,7 +121,22 @@ class ProcessExecutor:
 _PROCESS_WORKER: list[EpisodeWorker] = []
 
 
+def exit_with_parent() -> None:
+    """End this worker process as soon as the process that started it is gone (killed, not only stopped
+    cleanly): otherwise its blocking wait for the next episode keeps it, and its env, alive."""
+    parent = multiprocessing.parent_process()
+    if parent is None:
+        return
+
+    def watch():
+        parent.join()
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+
+
 def _init_process_worker(spec: WorkerSpec) -> None:
+    exit_with_parent()
     _PROCESS_WORKER[:] = [EpisodeWorker(spec, single_thread=True)]
 
 

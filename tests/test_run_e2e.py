@@ -11,6 +11,7 @@ import time
 import pytest
 
 from cliutil import TESTS, ood_bench
+from proctools import children, running
 from runkit import SLICE, outcomes, records_of, run_cmd
 
 pytestmark = pytest.mark.slow
@@ -77,6 +78,27 @@ def test_parallel_workers_give_the_same_records(tmp_path, clean_run):
     proc = ood_bench(*run_cmd(tmp_path, "--run-name", "parallel", "--workers", "2"))
     assert proc.returncode == 0, proc.stderr
     assert outcomes(tmp_path / "parallel") == outcomes(clean_run)
+
+
+def test_killed_parallel_run_leaves_no_worker_behind(tmp_path):
+    cmd = [sys.executable, "-m", "ood_bench.cli", *map(str, run_cmd(tmp_path, "--run-name", "orphans", "--workers", "2"))]
+    proc = subprocess.Popen(cmd, env={**os.environ, "PYTHONPATH": str(TESTS)}, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    records = tmp_path / "orphans" / "records.jsonl"
+    deadline = time.time() + 600
+    while time.time() < deadline and not (records.exists() and records.read_text().strip()):
+        time.sleep(0.2)
+    workers = children(proc.pid)  # the two env workers (and multiprocessing's resource tracker)
+    assert len(workers) >= 2
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    deadline = time.time() + 30
+    while time.time() < deadline and any(running(pid) for pid in workers):
+        time.sleep(0.2)
+    left = [pid for pid in workers if running(pid)]
+    for pid in left:
+        os.kill(pid, signal.SIGKILL)
+    assert not left, f"{len(left)} of {len(workers)} worker processes outlived the killed run"
 
 
 def test_table_prints_the_expected_rows(clean_run):
