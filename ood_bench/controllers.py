@@ -103,6 +103,7 @@ class _PlannedJointController(BaseController):
         self._px_joints = [sapien_object(joint) for joint in self.joints]
         self._qidx = self.active_joint_indices.cpu().numpy()
         self._dt = 1.0 / (self._sim_steps * control_freq)
+        self._limits = np.asarray(self._px.get_qlimits(), dtype=np.float64)[self._qidx]
 
     def set_drive_property(self):
         n = len(self._px_joints)
@@ -132,9 +133,14 @@ class _PlannedJointController(BaseController):
         self._apply(qpos, np.zeros_like(qpos) if self.config.set_target_velocity else None)
 
     def _apply(self, qpos, qvel=None):
+        """Drive targets for the next substep. The engine gets each position target clamped to its joint's
+        limits, as PhysX 4.1 (SIMPLER's engine) clamps it inside the solver: a target past a limit pulls the
+        joint onto the limit as onto any target, slowing it on the way (PhysX 5 keeps the target and stops the
+        joint hard at the limit). The last drive targets stay unclamped, as SAPIEN 2 reports them."""
         self._last_drive_targets = np.asarray(qpos, dtype=np.float64)
+        clamped = np.clip(self._last_drive_targets, self._limits[:, 0], self._limits[:, 1])
         for i, joint in enumerate(self._px_joints):
-            joint.set_drive_target(float(qpos[i]))
+            joint.set_drive_target(float(clamped[i]))
             if qvel is not None:
                 joint.set_drive_velocity_target(float(qvel[i]))
 

@@ -26,7 +26,7 @@ OBJECT_MM_AT_JOINT_LIMITS = 30.0
 # a spread of positions per orientation (the file's 4x4 grid is x outer, y inner)
 EPISODES = [("reference", flag, k) for flag in ("lr_switch", "laid_vertically", "upright") for k in (0, 6, 13)]
 EPISODES += [("validation", flag, k) for flag in ("lr_switch", "upright") for k in (2, 9)]
-RANDOM = ["random_01", "random_03", "random_06"]
+RANDOM = ["random_00", "random_01", "random_03", "random_06"]  # random_00 drives the wrist into its limit
 
 
 @pytest.fixture(scope="module")
