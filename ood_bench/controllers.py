@@ -132,17 +132,22 @@ class _PlannedJointController(BaseController):
         self._path_vel = None
         self._apply(qpos, np.zeros_like(qpos) if self.config.set_target_velocity else None)
 
-    def _apply(self, qpos, qvel=None):
+    def _apply(self, qpos, qvel=None, engine_qpos=None):
         """Drive targets for the next substep. The engine gets each position target clamped to its joint's
-        limits, as PhysX 4.1 (SIMPLER's engine) clamps it inside the solver: a target past a limit pulls the
-        joint onto the limit as onto any target, slowing it on the way (PhysX 5 keeps the target and stops the
-        joint hard at the limit). The last drive targets stay unclamped, as SAPIEN 2 reports them."""
+        limits (``engine_qpos``, precomputed along a plan), as PhysX 4.1 (SIMPLER's engine) clamps it inside
+        the solver: a target past a limit pulls the joint onto the limit as onto any target, slowing it on the
+        way (PhysX 5 keeps the target and stops the joint hard at the limit). The last drive targets stay
+        unclamped, as SAPIEN 2 reports them."""
         self._last_drive_targets = np.asarray(qpos, dtype=np.float64)
-        clamped = np.clip(self._last_drive_targets, self._limits[:, 0], self._limits[:, 1])
+        if engine_qpos is None:
+            engine_qpos = self._clamped(self._last_drive_targets)
         for i, joint in enumerate(self._px_joints):
-            joint.set_drive_target(float(clamped[i]))
+            joint.set_drive_target(engine_qpos[i])
             if qvel is not None:
-                joint.set_drive_velocity_target(float(qvel[i]))
+                joint.set_drive_velocity_target(qvel[i])
+
+    def _clamped(self, qpos: np.ndarray) -> list:
+        return np.clip(qpos, self._limits[:, 0], self._limits[:, 1]).tolist()
 
     def _last_plan_end(self):
         """Position and velocity of the previous plan where the last control step ended, or None."""
@@ -157,6 +162,8 @@ class _PlannedJointController(BaseController):
         self._path, self._path_vel = plan_joint_path(
             init_qpos, self._target_qpos, init_qvel, cfg.vlim, cfg.alim, cfg.jerklim, self._dt, self._sim_steps
         )
+        self._engine_path = self._clamped(self._path)
+        self._engine_path_vel = self._path_vel.tolist()
         self._step = 0
 
     def before_simulation_step(self):
@@ -164,7 +171,8 @@ class _PlannedJointController(BaseController):
             return
         self._step += 1
         k = min(self._step, len(self._path) - 1)
-        self._apply(self._path[k], self._path_vel[k] if self.config.set_target_velocity else None)
+        self._apply(self._path[k], self._engine_path_vel[k] if self.config.set_target_velocity else None,
+                    self._engine_path[k])
 
     def get_state(self) -> dict:
         return {}

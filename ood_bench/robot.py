@@ -19,6 +19,7 @@ from mani_skill.sensors.camera import CameraConfig
 
 from . import assets
 from .controllers import EEDeltaPoseAlignPlannerConfig, GripperDeltaTargetPlannerConfig
+from .sapien_handles import sapien_object
 
 ROBOT_TEXTURES = (
     "none",
@@ -134,10 +135,11 @@ class GoogleRobotStatic(BaseAgent):
         names = [j.name for j in self.robot.active_joints]
         self.init_qpos = np.array([INIT_QPOS[n] for n in names])
         self.finger_qpos_index = [names.index(n) for n in GRIPPER_JOINTS]
+        self._px_robot = sapien_object(self.robot)  # every substep: numpy on the SAPIEN object, no tensors
 
     def before_simulation_step(self):
         self.controller.before_simulation_step()
-        self.robot.set_qf(self.robot.compute_passive_force(gravity=True, coriolis_and_centrifugal=True))
+        self._px_robot.set_qf(self._px_robot.compute_passive_force(gravity=True, coriolis_and_centrifugal=True))
 
     # ---- state used by the env, the metrics and the scripted policy ----
     def base_pose(self) -> sapien.Pose:
