@@ -23,9 +23,9 @@ SIMPLER_ORIENTATIONS = {"lr_switch": "horizontal", "laid_vertically": "vertical"
 PROBE_XY = (-0.35, -0.02)
 # SIMPLER's object counts as "still in the hand" at the last step when it is grasped there
 HELD_KEY = "is_grasped"
-# An arm joint this close to its limit (rad) is in the range where SAPIEN 2's (PhysX 4's) joint limits already
-# slow it and SAPIEN 3's (PhysX 5's) do not yet: the approach to a limit is where the engines differ most
-# (README "What is matched to SIMPLER"), so the object error is also reported up to the first such step.
+# An arm joint this close to its limit (rad) is where a driven joint slows (the drive target is clamped to the
+# limit) and the other joints take up the motion: from there an offset in the hand grows fastest (README "What is
+# still different"), so the object error is also reported up to the first such step.
 LIMIT_MARGIN = 0.03
 
 

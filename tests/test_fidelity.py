@@ -5,8 +5,9 @@ tests/data/simpler_traces_validation.json, recorded for this project with other 
 action sequences) hold SIMPLER's TCP, fingers and object after every control step. Tolerances are the
 grasp-fidelity acceptance criteria: closing on nothing and random sequences within 3 mm / 0.01 rad (TCP)
 and 0.03 rad (fingers) at every step; a scripted grasp gives SIMPLER's success label, keeps the object
-within 10 mm of SIMPLER's while SIMPLER's is grasped (until an arm joint nears its limit, where the engines'
-limit handling differs), and still holds it at the last step wherever SIMPLER's does. ``scripts/replay_simpler_traces.py`` replays all of them and prints the summary.
+within 10 mm of SIMPLER's while SIMPLER's is grasped (until an arm joint nears its limit; after it the offset
+the closing fingers gave the arm grows, README "What is still different"), and still holds it at the last step
+wherever SIMPLER's does. ``scripts/replay_simpler_traces.py`` replays all of them and prints the summary.
 """
 
 from __future__ import annotations
@@ -19,8 +20,8 @@ from ood_bench import fidelity
 REFERENCE = fidelity.load_traces("reference")
 VALIDATION = fidelity.load_traces("validation")
 TCP_MM, TCP_RAD, FINGER_RAD, OBJECT_MM = 3.0, 0.01, 0.03, 10.0
-# once an arm joint reaches its limit the engines' limit handling differs (README "What is matched to
-# SIMPLER"): the worst object error measured over the whole reference set there is 26 mm
+# once an arm joint reaches its limit the offset grows (README "What is still different"): the worst object
+# error measured over the whole reference set there is 26 mm
 OBJECT_MM_AT_JOINT_LIMITS = 30.0
 
 # a spread of positions per orientation (the file's 4x4 grid is x outer, y inner)
