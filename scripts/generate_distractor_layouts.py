@@ -5,11 +5,11 @@ suite: scenes/distractor_layouts.json), one checked layout per episode.
     python scripts/generate_distractor_layouts.py --resettle   # after a change to the physics
 
 Run once; the result is committed and only read at run time. ``--resettle`` keeps every layout's drop poses,
-simulates and checks it again and records where it settles now; only a layout that fails a check is resampled. Each candidate layout is sampled
-(``ood_bench.layouts``), then simulated in the real env: it is rejected if objects start overlapping,
-if any object settles more than 3 cm from where it was dropped or off the table, if anything moves when
-the robot is placed and one zero action is applied, or if less than 30% of the target stays visible in
-the first overhead frame (compared with the same episode without distractors).
+simulates and checks it again and records where it settles now; only a layout that fails a check is resampled.
+Each candidate layout is sampled (``ood_bench.layouts``), then simulated in the real env: it is rejected if
+objects start overlapping, if any object settles more than 3 cm from where it was dropped or off the table, if
+anything moves when the robot is placed and one zero action is applied, or if less than 30% of the target
+stays visible in the first overhead frame (compared with the same episode without distractors).
 """
 
 from __future__ import annotations

@@ -34,8 +34,8 @@ PARENT = textwrap.dedent("""
 def _orphan_survives(tmp_path, mode: str) -> bool:
     script = tmp_path / "parent.py"
     script.write_text(PARENT)
-    parent = subprocess.Popen([sys.executable, str(script), mode, str(tmp_path / "ready")], stdout=subprocess.PIPE, text=True,
-                              env={**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS.parent), str(TESTS)])})
+    parent = subprocess.Popen([sys.executable, str(script), mode, str(tmp_path / "ready")], stdout=subprocess.PIPE,
+                              text=True, env={**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS.parent), str(TESTS)])})
     child = int(parent.stdout.readline())
     os.kill(parent.pid, signal.SIGKILL)
     parent.wait()
