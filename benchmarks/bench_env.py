@@ -3,10 +3,11 @@ by side in the same run, SIMPLER's physics-only control step on the same actions
 
     .venv/bin/python benchmarks/bench_env.py [--episodes 3] [--simpler-python PYTHON]
 
-The scripted oracle runs ``--episodes`` coke-can episodes (spread over the 300, every orientation) in a
-physics-only env (what `ood-bench run` gives it: ``obs_mode="state_dict"``), every control step timed (171
-substeps at 513 Hz, the controllers' planning, contacts as the grasp makes them); then the same episodes with
-the overhead camera rendered and green-screened at every step. ``--simpler-python`` names the interpreter of
+The scripted oracle runs ``--episodes`` coke-can episodes (spread over the 300, every orientation), each to the
+horizon (its termination switched off), in a physics-only env (what `ood-bench run` gives it:
+``obs_mode="state_dict"``), every control step timed (171 substeps at 513 Hz, the controllers' planning, contacts
+as the grasp makes them); then the same episodes with the overhead camera rendered and green-screened at every
+step. ``--simpler-python`` names the interpreter of
 an environment with SimplerEnv's ManiSkill2_real2sim (SAPIEN 2, ``MS2_REAL2SIM_ASSET_DIR`` set), which replays
 the oracle's actions of those episodes in SIMPLER's own env, physics only (``benchmarks/simpler_step.py``), so
 the two control steps are measured on the same motions, on the same machine, in one run. Prints one JSON object.
@@ -83,7 +84,7 @@ def main():
     coke_can = suites.episodes("coke_can")
     episodes = [coke_can[round(i * len(coke_can) / args.episodes)] for i in range(args.episodes)]
     benchmark = protocol.default()
-    policy = make_policy("scripted")
+    policy = make_policy("scripted", terminate_after_hold_steps=None)  # every episode to the horizon (80 steps)
     load_before = os.getloadavg()
 
     start = time.perf_counter()

@@ -7,8 +7,9 @@ Builds the tiny OpenVLA-architecture model of the tests (tests/policies/tiny_ope
 CPU) in a temporary folder and serves it with the real command (`ood-bench serve`): one server with
 --max-batch 1 and one with --max-batch 4 (--max-wait-ms: the server's default), both up at once. Each client
 runs in its own process (as runner workers do), all starting together: reset, then ``--calls`` acts on
-640x512 frames that change every step. Calls per second = all clients' calls / the time from the first call to
-the last reply; the two servers are measured in turn, ``--rounds`` times, and the median is reported, so that
+640x512 frames that change every step; the clients alternate two instructions of different token lengths ("pick
+coke can", "pick pear"), as a suite's targets do. Calls per second = all clients' calls / the time from the
+first call to the last reply; the two servers are measured in turn, ``--rounds`` times, and the median is reported, so that
 a machine shared with other work loads both alike. The actions every client got from the batching server are
 compared with those it got from the one-at-a-time server, and the batching server's forward passes by batch
 size are reported (what it prints when stopped). Like the real model, the tiny one costs about the same per

@@ -41,7 +41,8 @@ empty_finger_qpos: 1.0  # mean finger joint position above which the gripper hol
 stall_motion_m: 0.002  # a command that moves the TCP less than this has stalled (IK failure)
 stall_hover_drop_m: 0.03  # on a stall while approaching, come in this much lower (or pass this much lower)
 success_height_m: 0.025  # object this high above where it settled ...
-success_steps: 7  # ... for this many steps: done, hold still
+success_steps: 7  # ... for this many steps: done, hold still ...
+terminate_after_hold_steps: 3  # ... and after this many steps of holding predict termination (null: never)
 retry: true
 retry_min_steps_left: 22  # no retry when fewer steps than this are left
 release_steps: 2  # gripper -1 (and back up) for this many steps before a retry

@@ -25,7 +25,7 @@ def test_clean_run_records_every_field(clean_run):
                     "robot_texture", "distractor_ids", "prompt", "success", "grasped", "consecutive_grasp", "lifted",
                     "n_lift_significant", "steps", "seconds", "error", "versions", "seed", "render_backend"):
             assert key in r, key
-        assert r["policy"] == "scripted" and r["error"] == "" and r["steps"] == 80
+        assert r["policy"] == "scripted" and r["error"] == "" and 0 < r["steps"] <= r["max_steps"] == 80
         assert r["obs_mode"] == "state_dict"  # the oracle reads no image: physics only
     assert (clean_run / "records.parquet").exists() and (clean_run / "run.json").exists()
     session, = json.loads((clean_run / "run.json").read_text())["sessions"]

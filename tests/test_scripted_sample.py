@@ -21,12 +21,19 @@ NEIGHBOURS = ["distractor/tomato_soup_can/033", "distractor/pear/012", "distract
 def assert_solved(outcome):
     assert outcome["error"] == ""
     assert outcome["success"], outcome
-    assert outcome["grasped"] and outcome["n_lift_significant"] >= 5 and outcome["steps"] == 80
+    # held up for the hold steps, then it predicts termination: the episode ends before the horizon
+    assert outcome["grasped"] and outcome["n_lift_significant"] >= 5 and outcome["lifted"] and outcome["steps"] < 80
 
 
 @pytest.mark.parametrize("episode_id", SAMPLE)
 def test_scripted_policy_succeeds(env, episode_id):
     assert_solved(rollout(env, make_policy("scripted"), suites.find_episode(episode_id)))
+
+
+def test_scripted_policy_without_termination_runs_to_the_horizon_and_still_holds(env):
+    policy = make_policy("scripted", terminate_after_hold_steps=None)
+    outcome = rollout(env, policy, suites.find_episode("single/pear/004"))
+    assert outcome["success"] and outcome["lifted"] and outcome["steps"] == 80 and not policy.should_terminate()
 
 
 @pytest.mark.parametrize("episode_id", NEIGHBOURS)

@@ -11,8 +11,11 @@ prompt at a time, so the adapter decodes greedily itself, as ``predict_action`` 
 after the prompt, one multimodal forward pass of the whole batch (its cache kept), then the action's remaining
 tokens one step at a time through ``model.language_model`` with that cache, each the argmax; the tokens are
 turned into actions with the model's own ``bin_centers``, ``vocab_size`` and ``get_action_stats``. Prompts of
-different token lengths go in separate passes (OpenVLA inserts the image patches after the first token, so a
-padded batch would not give the unpadded result); in a suite, concurrent requests mostly share the prompt.
+different token lengths (a suite's targets: "pick pear", "pick tomato soup can") share the pass, padded on the
+right and masked out (OpenVLA's forward inserts the image patches after the first token and an unmasked
+patch span into the mask it is given): every row keeps its own token positions, its first action token is read
+at its own last prompt token, and the later ones are fed at their own positions (``position_ids``), so a row
+attends to exactly what it attends to alone.
 
 torch, transformers and Pillow are imported in the constructor, not at module import.
 """
@@ -149,31 +152,34 @@ class OpenVLAPolicy(LearnedPolicy):
         return self._checked(raw)
 
     def infer_batch(self, requests: Sequence[Any]) -> list[np.ndarray]:
-        """``infer`` for many requests: one greedy decoding per group of prompts of the same token length."""
+        """``infer`` for many requests: one greedy decoding of the whole batch, prompts padded to one length."""
         if not self.batched_decoding or len(requests) == 1:
             return [self.infer(inputs) for inputs in requests]
-        groups: dict[int, list[int]] = {}
-        for i, inputs in enumerate(requests):
-            groups.setdefault(int(inputs["input_ids"].shape[1]), []).append(i)
-        outputs: list[Any] = [None] * len(requests)
-        for rows in groups.values():
-            for i, raw in zip(rows, self._decode_batch([requests[i] for i in rows])):
-                outputs[i] = self._checked(raw)
-        return outputs
+        return [self._checked(raw) for raw in self._decode_batch(requests)]
 
     def _decode_batch(self, requests: Sequence[Any]) -> np.ndarray:
         torch, model, key = self._torch, self.model, self.settings.unnorm_key
-        input_ids = torch.cat([inputs["input_ids"] for inputs in requests]).to(self.device)
+        prompts = [inputs["input_ids"][0] for inputs in requests]
+        prompts = [p if int(p[-1]) == EMPTY_TOKEN else torch.cat([p, p.new_full((1,), EMPTY_TOKEN)]) for p in prompts]
+        lengths = torch.tensor([len(p) for p in prompts], device=self.device)
+        width = int(lengths.max())
+        padded = [torch.cat([p, p.new_full((width - len(p),), EMPTY_TOKEN)]) for p in prompts]
+        input_ids = torch.stack(padded).to(self.device)
+        attention_mask = (torch.arange(width, device=self.device)[None, :] < lengths[:, None]).long()
         pixel_values = torch.cat([inputs["pixel_values"] for inputs in requests]).to(self.device, dtype=self.dtype)
-        if not torch.all(input_ids[:, -1] == EMPTY_TOKEN):
-            empty = torch.full((input_ids.shape[0], 1), EMPTY_TOKEN, dtype=input_ids.dtype, device=self.device)
-            input_ids = torch.cat([input_ids, empty], dim=1)
+        rows = torch.arange(len(prompts), device=self.device)
         dim = model.get_action_dim(key)
         with torch.inference_mode():
-            out = model(input_ids=input_ids, pixel_values=pixel_values, use_cache=True)
-            tokens = [out.logits[:, -1].argmax(dim=-1)]
-            for _ in range(dim - 1):
-                out = model.language_model(input_ids=tokens[-1][:, None], past_key_values=out.past_key_values,
+            out = model(input_ids=input_ids, attention_mask=attention_mask, pixel_values=pixel_values, use_cache=True)
+            multimodal_width = out.logits.shape[1]
+            last = multimodal_width - width + lengths - 1  # each row's last prompt token, after the image patches
+            mask = torch.cat([attention_mask[:, :1], attention_mask.new_ones((len(prompts), multimodal_width - width)),
+                              attention_mask[:, 1:]], dim=1)
+            tokens = [out.logits[rows, last].argmax(dim=-1)]
+            for step in range(1, dim):
+                mask = torch.cat([mask, mask.new_ones((len(prompts), 1))], dim=1)
+                out = model.language_model(input_ids=tokens[-1][:, None], attention_mask=mask,
+                                           position_ids=(last + step)[:, None], past_key_values=out.past_key_values,
                                            use_cache=True)
                 tokens.append(out.logits[:, -1].argmax(dim=-1))
         tokens = torch.stack(tokens, dim=1).cpu().numpy()
@@ -208,7 +214,8 @@ class OpenVLAPolicy(LearnedPolicy):
                 "device": str(self.device),
                 "dtype": str(self.dtype).removeprefix("torch."),
                 "attn_implementation": self.attn_implementation,
-                "batched_decoding": "greedy, one pass per prompt length" if self.batched_decoding else "one request at a time",
+                "batched_decoding": ("greedy, prompts padded to one pass" if self.batched_decoding
+                                     else "one request at a time"),
                 "transformers_version": _version("transformers"),
                 "torch_version": _version("torch"),
             }

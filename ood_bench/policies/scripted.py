@@ -10,7 +10,9 @@ turning, descend (a funnel: the lower the closer), close, and lift slowly. Each 
 error to the phase's goal (the controller lags its command, so a constant goal converges without
 overshoot). The object's height is watched during the lift: if it stays on the table the gripper opens,
 backs up and tries again from the object's new pose, as long as the episode's step budget allows; once it has been
-held up for a few steps the policy holds still.
+held up for a few steps the policy holds still, and after ``terminate_after_hold_steps`` steps of holding it predicts
+termination, as RT-1 does (SimplerEnv's loop ends there and takes ``success`` at that step; ``null``: never, the
+episode runs to the horizon).
 
 Among distractors the open gripper must not land on a neighbour (``clearance``: footprints and heights of the
 objects and of the gripper's collision shapes, from the privileged state). Every closing direction is scored
@@ -98,6 +100,10 @@ class ScriptedPolicy(Policy):
         self.stall_motion = float(c["stall_motion_m"])
         self.stall_hover_drop = float(c["stall_hover_drop_m"])
         self.retry_hover = float(c["retry_hover_m"])
+        hold = c["terminate_after_hold_steps"]
+        self.terminate_after_hold = None if hold is None else int(hold)
+        if self.terminate_after_hold is not None and self.terminate_after_hold < 0:
+            raise PolicyError(f"terminate_after_hold_steps must be >= 0 or null, got {hold!r}")
         if self.yaw_axis not in ("tool", "base"):
             raise PolicyError(f"yaw_axis must be 'tool' or 'base', got {self.yaw_axis!r}")
         if self.turn_sign not in ("auto", "+", "-"):
@@ -115,6 +121,7 @@ class ScriptedPolicy(Policy):
         self.lift_goal = None
         self.hold_goal = None
         self.lifted_steps = 0
+        self.terminate = False
         self.yaw = 0.0
         self.reference_rotation = None
         self.grasp_gap = np.inf
@@ -375,10 +382,15 @@ class ScriptedPolicy(Policy):
         else:  # hold
             arm = self._move(tcp_pos, tcp_rotation, self.hold_goal)
             gripper = 1.0 if self.squeeze else 0.0
+            self.terminate = self.terminate_after_hold is not None and self.phase_steps >= self.terminate_after_hold
         self.steps += 1
         self._previous = (tcp_pos.copy(), tcp_rotation.copy())
         self._last_arm = arm.copy()
         return np.concatenate([arm, [gripper]]).astype(np.float64)
+
+    def should_terminate(self) -> bool:
+        """True once the target has been held up for ``terminate_after_hold_steps`` steps."""
+        return self.terminate
 
     def _next(self, phase: str):
         self.phase = phase

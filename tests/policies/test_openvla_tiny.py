@@ -127,11 +127,11 @@ def test_batched_greedy_decoding_gives_the_one_at_a_time_actions(tiny_checkpoint
         np.testing.assert_allclose(together, one_by_one, atol=1e-5)
         rows.append(together)
     assert np.ptp(np.stack(rows)[:, :, :3], axis=(0, 1)).max() > 0
-    # one multimodal pass per prompt length: the last one here holds the two "pick pear" requests
+    # one multimodal pass for prompts of different lengths, each row its own prompt (padded after it)
     requests = [p.prepare(o) for p, o in zip(batched, observations)]
-    policy.infer_batch([requests[i] for i in (0, 1, 2, 4)])
-    assert len(policy.model.last_input_ids) == 2
-    assert sorted(_prompt_seen(policy, row) for row in range(2)) == ["pick pear", "pick pear"]
+    policy.infer_batch(requests)
+    assert len(policy.model.last_input_ids) == len(instructions)
+    assert [_prompt_seen(policy, row) for row in range(len(instructions))] == instructions
 
 
 def test_served_with_batching_each_client_gets_the_unbatched_actions(tiny_checkpoint):
