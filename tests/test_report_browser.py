@@ -106,10 +106,12 @@ def test_clicking_an_episode_shows_its_record_and_plays_its_video(page):
     record = dict(page.evaluate("Array.from(document.querySelectorAll('#episode-record tr')).map(r => "
                                 "[r.cells[0].textContent, r.cells[1].textContent])"))
     assert record["episode_id"] == "single/pear/004" and record["success"] == "true" and record["prompt"] == "pick pear"
-    # the H.264 video: its metadata loads and it plays (81 frames at 3 fps: 27 s)
+    # the H.264 video: its metadata loads and it plays (the first frame and one per step, at 3 fps; the oracle
+    # ends the episode before the horizon once it has held the pear up)
     duration = page.wait_for("(() => { const v = document.querySelector('#episode-media video');"
                              " return v && v.readyState >= 1 && !v.error && v.duration; })()")
-    assert duration == pytest.approx(27, abs=0.5)
+    steps = int(record["steps"])
+    assert steps < 80 and duration == pytest.approx((steps + 1) / 3, abs=0.5)
     page.evaluate("(() => { const v = document.querySelector('#episode-media video'); v.muted = true;"
                   " return v.play().then(() => true); })()")
     page.wait_for("document.querySelector('#episode-media video').currentTime > 0.3", timeout=20)
