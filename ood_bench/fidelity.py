@@ -6,7 +6,8 @@ orientations and short probes that close the gripper on nothing. Each has the ac
 control step, SIMPLER's TCP pose (robot-base frame), finger qpos, object pose, ``is_grasped`` and
 ``success``. Replaying the actions open-loop here and comparing step by step is the fidelity measure of the
 physics: the same actions must give the same outcome, or a policy's success rate here is not comparable with
-the published ones.
+the published ones. The validation file adds random action sequences and "holds": a grasp, a short lift and
+20 steps of holding still, where the measure is how far the hand creeps while nothing is commanded.
 """
 
 from __future__ import annotations
@@ -52,6 +53,18 @@ class Replay:
     simpler: list[dict]
     simpler_success: bool
     our_success: bool
+    hold_from: int | None = None  # holds: index of the first of the zero actions that end the sequence
+
+    def creep(self) -> dict:
+        """How far the TCP moves per step while nothing is commanded (mm per step; holds only): from the end of
+        the first zero-action step (the lift's own motion has stopped by then) to the last step."""
+        if self.hold_from is None or len(self.simpler) < self.hold_from + 2:
+            return {}
+        def per_step(rows):
+            start, end = rows[self.hold_from], rows[-1]
+            return 1000 * float(np.linalg.norm(np.subtract(end, start))) / (len(rows) - 1 - self.hold_from)
+        return dict(creep_mm_per_step=per_step([s.tcp_p for s in self.ours]),
+                    simpler_creep_mm_per_step=per_step([r["tcp_p"] for r in self.simpler]))
 
     def errors(self) -> dict:
         """Worst per-step differences: TCP position (mm), TCP rotation (rad), fingers (rad), object (mm)
@@ -72,7 +85,7 @@ class Replay:
         return dict(tcp_mm=tcp_mm, tcp_rad=tcp_rad, finger_rad=finger_rad, obj_mm_while_grasped=obj_mm_grasped,
                     obj_mm_before_joint_limit=obj_mm_before_limit,
                     held_at_end_simpler=bool(self.simpler[-1][HELD_KEY]), held_at_end_ours=bool(self.ours[-1].is_grasped),
-                    same_label=self.simpler_success == self.our_success)
+                    same_label=self.simpler_success == self.our_success, **self.creep())
 
 
 def quat_angle(q1, q2) -> float:
@@ -147,14 +160,33 @@ def replay_episodes(env, traces: dict, orientations=None, limit: int | None = No
     return out
 
 
+def replay_holds(env, traces: dict, orientations=None, limit: int | None = None) -> list[Replay]:
+    """The grasp-lift-hold sequences of the validation file (``holds``), named ``hold/<orientation>/<k>``."""
+    out, per_orientation = [], {}
+    for name, hold in traces.get("holds", {}).items():
+        orientation = SIMPLER_ORIENTATIONS[hold["orientation"]]
+        per_orientation[orientation] = per_orientation.get(orientation, 0) + 1
+        if (orientations and orientation not in orientations) or (limit and per_orientation[orientation] > limit):
+            continue
+        replay = replay_one(env, hold, orientation, name=f"hold/{orientation}/{name.rsplit('_', 1)[-1]}")
+        replay.hold_from = int(hold["hold_from"])
+        out.append(replay)
+    return out
+
+
+def replay_one(env, recorded: dict, orientation: str, name: str) -> Replay:
+    return replay(env, recorded["actions"], orientation, recorded.get("xy", PROBE_XY), name=name,
+                  reference=recorded["steps"], reference_success=recorded["steps"][-1]["success"])
+
+
 def replay_probes(env, traces: dict) -> list[Replay]:
     """The short sequences; each starts from its own ``xy`` / ``orientation`` or the reference probes' start."""
-    return [replay(env, p["actions"], SIMPLER_ORIENTATIONS[p.get("orientation", "lr_switch")], p.get("xy", PROBE_XY),
-                   name=f"probe/{name}", reference=p["steps"], reference_success=p["steps"][-1]["success"])
+    return [replay_one(env, p, SIMPLER_ORIENTATIONS[p.get("orientation", "lr_switch")], name=f"probe/{name}")
             for name, p in traces.get("probes", {}).items()]
 
 
 ERROR_KEYS = ("tcp_mm", "tcp_rad", "finger_rad", "obj_mm_while_grasped", "obj_mm_before_joint_limit")
+CREEP_KEYS = ("creep_mm_per_step", "simpler_creep_mm_per_step")
 
 
 @dataclass
@@ -179,7 +211,7 @@ def summarise(replays: list[Replay], group_of=lambda r: r.orientation) -> list[S
     out = []
     for group, rs in groups.items():
         errs = [r.errors() for r in rs]
-        worst = {k: max(e[k] for e in errs) for k in ERROR_KEYS}
+        worst = {k: max(e[k] for e in errs) for k in ERROR_KEYS + CREEP_KEYS if all(k in e for e in errs)}
         out.append(Summary(group=group, n=len(rs), simpler_successes=sum(r.simpler_success for r in rs),
                            our_successes=sum(r.our_success for r in rs), same_label=sum(e["same_label"] for e in errs),
                            held_at_end_simpler=sum(e["held_at_end_simpler"] for e in errs),
@@ -189,20 +221,26 @@ def summarise(replays: list[Replay], group_of=lambda r: r.orientation) -> list[S
 
 
 def group_of(replay: Replay) -> str:
-    """'probe' for the closing-on-nothing probes, else the coke can's orientation."""
-    return "probe" if replay.name.startswith("probe/") else replay.orientation
+    """'probe' for the probes and random sequences, 'hold <orientation>' for the holds, else the orientation."""
+    if replay.name.startswith("probe/"):
+        return "probe"
+    return f"hold {replay.orientation}" if replay.name.startswith("hold/") else replay.orientation
 
 
 def format_summaries(summaries: list[Summary]) -> str:
-    head = (f"{'group':<11} {'n':>3} {'SIMPLER':>7} {'ours':>5} {'same label':>10} {'held@80':>9} "
+    head = (f"{'group':<15} {'n':>3} {'SIMPLER':>7} {'ours':>5} {'same label':>10} {'held@80':>9} "
             f"{'TCP mm':>7} {'TCP rad':>8} {'fingers':>8} {'object mm':>9} {'<limit':>7}")
     lines = [head, "-" * len(head)]
     for s in summaries:
         w = s.worst
-        lines.append(f"{s.group:<11} {s.n:>3} {s.simpler_successes:>7} {s.our_successes:>5} "
+        lines.append(f"{s.group:<15} {s.n:>3} {s.simpler_successes:>7} {s.our_successes:>5} "
                      f"{s.same_label:>4}/{s.n:<5} {s.held_at_end_both:>3}/{s.held_at_end_simpler:<5} "
                      f"{w['tcp_mm']:>7.1f} {w['tcp_rad']:>8.4f} {w['finger_rad']:>8.3f} {w['obj_mm_while_grasped']:>9.1f} "
                      f"{w['obj_mm_before_joint_limit']:>7.1f}")
+    for s in summaries:
+        if "creep_mm_per_step" in s.worst:
+            lines.append(f"{s.group}: the hand creeps while holding still up to {s.worst['creep_mm_per_step']:.3f} mm "
+                         f"per step (SIMPLER: up to {s.worst['simpler_creep_mm_per_step']:.3f})")
     lines.append("held@80: ours still grasped at the last step / SIMPLER's still grasped; object: worst distance "
                  "while SIMPLER's is grasped (<limit: before an arm joint comes within "
                  f"{LIMIT_MARGIN} rad of its limit); fingers in rad")

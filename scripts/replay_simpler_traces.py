@@ -1,11 +1,13 @@
 """Replay action sequences recorded in SIMPLER's own env here and report how far ours departs from it.
 
     .venv/bin/python scripts/replay_simpler_traces.py [--traces FILE] [--orientation horizontal ...]
-                                                      [--limit N] [--no-probes] [--json]
+                                                      [--limit N] [--no-probes] [--no-holds] [--json]
 
 Per group (the closing-on-nothing probes and each coke-can orientation): SIMPLER's and our success counts,
 how many episodes get the same success label, how many hold the can at the last step where SIMPLER's does,
 and the worst per-step TCP position / rotation, finger and object (while SIMPLER's is grasped) errors.
+The validation set's holds (grasp, lift, hold still) also give how far the hand creeps per step while nothing
+is commanded, ours and SIMPLER's.
 With --json, one JSON object with the groups and every replay's errors.
 """
 
@@ -29,6 +31,7 @@ def main(argv=None) -> int:
                         help="only these coke-can orientations")
     parser.add_argument("--limit", type=int, default=None, help="at most N episodes per orientation")
     parser.add_argument("--no-probes", action="store_true", help="skip the closing-on-nothing probes")
+    parser.add_argument("--no-holds", action="store_true", help="skip the grasp-lift-hold sequences (validation set)")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     args = parser.parse_args(argv)
     if args.limit is not None and args.limit < 1:
@@ -45,6 +48,8 @@ def main(argv=None) -> int:
     env = PickEnv(obs_mode="state_dict")
     replays = [] if args.no_probes else fidelity.replay_probes(env, traces)
     replays += fidelity.replay_episodes(env, traces, orientations=args.orientation, limit=args.limit)
+    if not args.no_holds:
+        replays += fidelity.replay_holds(env, traces, orientations=args.orientation, limit=args.limit)
     env.close()
     summaries = fidelity.summarise(replays, group_of=fidelity.group_of)
     if args.json:

@@ -7,7 +7,9 @@ grasp-fidelity acceptance criteria: closing on nothing and random sequences with
 and 0.03 rad (fingers) at every step; a scripted grasp gives SIMPLER's success label, keeps the object
 within 10 mm of SIMPLER's while SIMPLER's is grasped (until an arm joint nears its limit; after it the offset
 the closing fingers gave the arm grows, README "What is still different"), and still holds it at the last step
-wherever SIMPLER's does. ``scripts/replay_simpler_traces.py`` replays all of them and prints the summary.
+wherever SIMPLER's does. In the holds (grasp, lift, hold still) the can stays in the hand wherever SIMPLER's
+does; that the hand also holds still as SIMPLER's does is not met yet (README "What is still different").
+``scripts/replay_simpler_traces.py`` replays all of them and prints the summary.
 """
 
 from __future__ import annotations
@@ -28,6 +30,9 @@ OBJECT_MM_AT_JOINT_LIMITS = 30.0
 EPISODES = [("reference", flag, k) for flag in ("lr_switch", "laid_vertically", "upright") for k in (0, 6, 13)]
 EPISODES += [("validation", flag, k) for flag in ("lr_switch", "upright") for k in (2, 9)]
 RANDOM = ["random_00", "random_01", "random_03", "random_06"]  # random_00 drives the wrist into its limit
+HOLDS = ["lr_switch_00", "laid_vertically_00", "upright_00"]
+# SIMPLER's hand creeps at most 0.053 mm per step while holding a can still (all 12 holds)
+CREEP_MM_PER_STEP = 0.1
 
 
 @pytest.fixture(scope="module")
@@ -78,6 +83,31 @@ def test_scripted_grasp_matches_simpler(state_env, source, flag, index):
         assert errors["held_at_end_ours"], f"{replay.name}: SIMPLER still holds the can at the last step"
 
 
+@pytest.fixture(scope="module")
+def holds(state_env):
+    replays = {r.name: r for r in fidelity.replay_holds(state_env, {"holds": {k: VALIDATION["holds"][k] for k in HOLDS}})}
+    assert len(replays) == len(HOLDS)
+    return replays
+
+
+@pytest.mark.slow
+def test_holds_keep_the_can_wherever_simpler_does(holds):
+    for replay in holds.values():
+        errors = replay.errors()
+        assert errors["held_at_end_ours"] == errors["held_at_end_simpler"], f"{replay.name}: can in the hand at the end"
+        assert errors["obj_mm_while_grasped"] <= OBJECT_MM, f"{replay.name}: object while SIMPLER's is grasped"
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="PhysX 5 at 25 solver iterations leaves the squeezing fingers a residual "
+                                       "push: the hand creeps 0.15-0.31 mm per step (README 'What is still different')")
+def test_holding_still_the_hand_does_not_creep(holds):
+    for replay in holds.values():
+        creep = replay.creep()
+        assert creep["simpler_creep_mm_per_step"] <= CREEP_MM_PER_STEP
+        assert creep["creep_mm_per_step"] <= CREEP_MM_PER_STEP, f"{replay.name}: {creep}"
+
+
 # ---------------------------------------------------------------- the comparison itself (fast)
 def _replay(success, tcp_offset=0.0, held=True, grasped=True, name="horizontal/00"):
     ref = dict(tcp_p=[0.4, 0.0, 0.9], tcp_q=[1.0, 0, 0, 0], fingers=[0.7, 0.7], obj_p=[-0.3, 0.1, 0.95],
@@ -118,3 +148,20 @@ def test_summary_counts_labels_and_holds_per_group():
     assert groups["horizontal"].held_at_end_simpler == 2 and groups["horizontal"].held_at_end_both == 1
     assert groups["vertical"].simpler_successes == 0
     assert "horizontal" in fidelity.format_summaries(list(groups.values()))
+
+
+def test_creep_is_the_hand_motion_per_step_after_the_first_still_step():
+    replay = _replay(True, name="horizontal/00")
+    for k in range(1, 5):  # ours moves 1 mm per step in x, SIMPLER 0.1 mm
+        step = fidelity.StepState(**{**vars(replay.ours[0]), "tcp_p": [0.4 + 0.001 * k, 0.0, 0.9]})
+        replay.ours.append(step)
+        replay.simpler.append({**replay.simpler[0], "tcp_p": [0.4 + 0.0001 * k, 0.0, 0.9]})
+    assert replay.creep() == {}  # not a hold
+    replay.hold_from = 1
+    creep = replay.creep()
+    assert creep["creep_mm_per_step"] == pytest.approx(1.0, abs=1e-6)
+    assert creep["simpler_creep_mm_per_step"] == pytest.approx(0.1, abs=1e-6)
+    replay.name = "hold/horizontal/00"
+    summary = fidelity.summarise([replay], group_of=fidelity.group_of)[0]
+    assert summary.group == "hold horizontal" and summary.worst["creep_mm_per_step"] == pytest.approx(1.0, abs=1e-6)
+    assert "creeps" in fidelity.format_summaries([summary])
