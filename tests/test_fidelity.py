@@ -14,6 +14,11 @@ does; that the hand also holds still as SIMPLER's does is not met yet (README "W
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -165,3 +170,26 @@ def test_creep_is_the_hand_motion_per_step_after_the_first_still_step():
     summary = fidelity.summarise([replay], group_of=fidelity.group_of)[0]
     assert summary.group == "hold horizontal" and summary.worst["creep_mm_per_step"] == pytest.approx(1.0, abs=1e-6)
     assert "creeps" in fidelity.format_summaries([summary])
+
+
+# ---------------------------------------------------------------- the replay script
+SCRIPT = Path(__file__).resolve().parent.parent / "scripts" / "replay_simpler_traces.py"
+
+
+def test_replay_script_refuses_unreadable_traces(tmp_path):
+    bad = tmp_path / "traces.json"
+    bad.write_text("{not json")
+    done = subprocess.run([sys.executable, str(SCRIPT), "--traces", str(bad)], capture_output=True, text=True)
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1 and "cannot read the traces" in done.stderr
+
+
+@pytest.mark.slow
+def test_replay_script_reports_groups_and_the_creep_of_holds():
+    done = subprocess.run([sys.executable, str(SCRIPT), "--traces", "validation", "--no-probes", "--orientation",
+                           "horizontal", "--limit", "1", "--json"], capture_output=True, text=True, check=True)
+    report = json.loads(done.stdout)
+    groups = {g["group"]: g for g in report["groups"]}
+    assert set(groups) == {"horizontal", "hold horizontal"} and groups["horizontal"]["n"] == 1
+    assert 0 < groups["hold horizontal"]["worst"]["simpler_creep_mm_per_step"] < CREEP_MM_PER_STEP
+    assert [r["name"] for r in report["replays"]] == ["horizontal/00", "hold/horizontal/00"]
