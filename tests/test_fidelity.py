@@ -104,7 +104,7 @@ def test_holds_keep_the_can_wherever_simpler_does(holds):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="PhysX 5 at 25 solver iterations leaves the squeezing fingers a residual "
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason="PhysX 5 at 25 solver iterations leaves the squeezing fingers a residual "
                                        "push: the hand creeps 0.15-0.31 mm per step (README 'What is still different')")
 def test_holding_still_the_hand_does_not_creep(holds):
     for replay in holds.values():
