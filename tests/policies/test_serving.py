@@ -85,11 +85,17 @@ def cli_server(tmp_path, adapter, *args, token_env=None):
     env.update(OOD_BENCH_POLICY_DIR=str(tmp_path), PYTHONPATH=os.pathsep.join([str(HERE), env.get("PYTHONPATH", "")]))
     if token_env is not None:
         env[TOKEN_ENV] = token_env
-    # Ctrl-C's default handling in the server even where this test runs with SIGINT ignored (a shell script's
-    # background job does), so that the signal sent below stops it as Ctrl-C would
-    proc = subprocess.Popen([sys.executable, "-m", "ood_bench.cli", "serve", "--policy", "toy", "--port", "0", *args],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    # a child inherits an ignored SIGINT (a shell script's background job runs these tests so): start the server
+    # with Python's own Ctrl-C handling here, which exec resets to the default, so the SIGINT below stops it
+    ignored = signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    if ignored:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        proc = subprocess.Popen([sys.executable, "-m", "ood_bench.cli", "serve", "--policy", "toy", "--port", "0",
+                                 *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    finally:
+        if ignored:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         line = proc.stdout.readline()
         assert "remote://" in line, proc.stderr.read() if proc.poll() is not None else line
