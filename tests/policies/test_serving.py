@@ -103,7 +103,11 @@ def cli_server(tmp_path, adapter, *args, token_env=None):
     finally:
         if proc.poll() is None:
             proc.send_signal(signal.SIGINT)
-        proc.wait(timeout=60)
+        try:
+            proc.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            proc.kill()  # a server that ignored Ctrl-C must not outlive the test
+            raise
 
 
 def test_cli_serve_takes_the_token_from_the_environment_and_refuses_clients_without_it(tmp_path, monkeypatch):
