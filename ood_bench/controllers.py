@@ -110,10 +110,21 @@ class _PlannedJointController(BaseController):
         stiffness = np.broadcast_to(self.config.stiffness, n)
         damping = np.broadcast_to(self.config.damping, n)
         force_limit = np.broadcast_to(self.config.force_limit, n)
+        armature = np.broadcast_to(self.config.armature, n) + self.drive_impedance_armature()
         for i, joint in enumerate(self._px_joints):
             joint.set_drive_properties(float(stiffness[i]), float(damping[i]), float(force_limit[i]), "force")
             joint.set_friction(float(self.config.friction))
-            joint.set_armature([float(self.config.armature)])
+            joint.set_armature([float(armature[i])])
+
+    def drive_impedance_armature(self) -> np.ndarray:
+        """Each joint's PD drive impedance over one physics step, dt * (dt * stiffness + damping), where the
+        config asks for it as armature (``armature_from_drive``); zeros otherwise."""
+        n = len(self._px_joints)
+        if not self.config.armature_from_drive:
+            return np.zeros(n)
+        stiffness = np.broadcast_to(np.asarray(self.config.stiffness, dtype=np.float64), n)
+        damping = np.broadcast_to(np.asarray(self.config.damping, dtype=np.float64), n)
+        return self._dt * (self._dt * stiffness + damping)
 
     @property
     def sensed_qpos(self) -> np.ndarray:
@@ -185,6 +196,8 @@ class _PlannedJointConfig(ControllerConfig):
     force_limit: list = field(default_factory=list)
     friction: float = 0.0
     armature: float = 0.0  # joint-space inertia added to each joint (kg m^2 for revolute joints)
+    # add each joint's drive impedance over one physics step, dt * (dt * stiffness + damping), to its armature
+    armature_from_drive: bool = False
     vlim: float = 1.5
     alim: float = 2.0
     jerklim: float = 50.0

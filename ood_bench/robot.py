@@ -41,6 +41,12 @@ ARM_FORCE_LIMIT = [300, 300, 100, 100, 100, 100, 100, 100, 100]
 # to SIMPLER"): SAPIEN 2 has no armature, but PhysX 5's solver moves the light finger chain (0.05 kg) under
 # fingertip and object contact where PhysX 4's holds it, and it pushes the arm through the finger-finger contact.
 FINGER_ARMATURE = 0.001
+# The arm joints get their drive's impedance over one physics step as armature, dt * (dt * k + d) (0.5-2.1
+# kg m^2): PhysX 5 at 25 iterations lets a squeezing hand's contact impulses move the free arm chain a little
+# every substep, so a hand holding a can crept 0.15-0.31 mm per control step where SIMPLER's holds still (README,
+# "What is matched to SIMPLER"). The added inertia's time constant (armature / damping) is one physics step, so
+# free arm motion stays within 0.5 mm of SIMPLER's.
+ARM_ARMATURE_FROM_DRIVE = True
 # SIMPLER's finger drive gains, scaled by the factor that makes a blocked finger push as hard as in SIMPLER
 # (identified on the scripted grasps: the mean finger-object contact impulse while closing, per orientation)
 GRIPPER_STIFFNESS, GRIPPER_DAMPING = 200.0, 8.0
@@ -113,6 +119,7 @@ class GoogleRobotStatic(BaseAgent):
         arm = EEDeltaPoseAlignPlannerConfig(
             ARM_JOINTS, stiffness=ARM_STIFFNESS, damping=ARM_DAMPING, force_limit=ARM_FORCE_LIMIT,
             vlim=1.5, alim=2.0, jerklim=50.0, set_target_velocity=False, ee_link=TCP_LINK,
+            armature_from_drive=ARM_ARMATURE_FROM_DRIVE,
         )
         gripper = GripperDeltaTargetPlannerConfig(
             GRIPPER_JOINTS, stiffness=GRIPPER_STIFFNESS * FINGER_STALL_SCALE, damping=GRIPPER_DAMPING * FINGER_STALL_SCALE,

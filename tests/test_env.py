@@ -54,6 +54,21 @@ def test_initial_tcp_pose_in_base_frame(env):
     assert abs(abs(np.dot(q, ref)) - 1) < 1e-5
 
 
+def test_arm_joints_carry_their_drive_impedance_as_armature(env):
+    from ood_bench import robot
+    from ood_bench.sapien_handles import sapien_object
+
+    env.reset(options={"episode": coke_can_episode("horizontal", (-0.235, 0.2))})
+    dt = 1.0 / env.unwrapped.sim_freq
+    armature = {joint.name: float(joint.get_armature()[0]) for joint in sapien_object(env.agent.robot).get_active_joints()}
+    by_name = lambda name: next(value for full, value in armature.items() if full.endswith(name))  # noqa: E731
+    for name, k, d in zip(robot.ARM_JOINTS, robot.ARM_STIFFNESS, robot.ARM_DAMPING):
+        assert by_name(name) == pytest.approx(dt * (dt * k + d), rel=1e-5), name
+    assert by_name("joint_wrist") == pytest.approx(0.537, abs=1e-3)  # 432.97 / 513^2 + 274.61 / 513
+    for name in robot.GRIPPER_JOINTS:
+        assert by_name(name) == pytest.approx(robot.FINGER_ARMATURE, rel=1e-5), name
+
+
 def test_camera_matches_simpler(env):
     cam = env._sensors["overhead_camera"]
     params = env.get_sensor_params()["overhead_camera"]

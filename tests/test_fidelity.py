@@ -5,10 +5,11 @@ tests/data/simpler_traces_validation.json, recorded for this project with other 
 action sequences) hold SIMPLER's TCP, fingers and object after every control step. Tolerances are the
 grasp-fidelity acceptance criteria: closing on nothing and random sequences within 3 mm / 0.01 rad (TCP)
 and 0.03 rad (fingers) at every step; a scripted grasp gives SIMPLER's success label, keeps the object
-within 10 mm of SIMPLER's while SIMPLER's is grasped (until an arm joint nears its limit; after it the offset
-the closing fingers gave the arm grows, README "What is still different"), and still holds it at the last step
-wherever SIMPLER's does. In the holds (grasp, lift, hold still) the can stays in the hand wherever SIMPLER's
-does; that the hand also holds still as SIMPLER's does is not met yet (README "What is still different").
+within 10 mm of SIMPLER's while SIMPLER's is grasped (a lying horizontal can over the whole episode; a
+standing or vertical one until an arm joint nears its limit, after which the offset the closing fingers gave
+the arm grows, README "What is still different"), and still holds it at the last step wherever SIMPLER's does.
+In the holds (grasp, lift, hold still) the can stays in the hand wherever SIMPLER's does and the hand holds
+still as SIMPLER's does.
 ``scripts/replay_simpler_traces.py`` replays all of them and prints the summary.
 """
 
@@ -27,16 +28,17 @@ from ood_bench import fidelity
 REFERENCE = fidelity.load_traces("reference")
 VALIDATION = fidelity.load_traces("validation")
 TCP_MM, TCP_RAD, FINGER_RAD, OBJECT_MM = 3.0, 0.01, 0.03, 10.0
-# once an arm joint reaches its limit the offset grows (README "What is still different"): the worst object
-# error measured over the whole reference set there is 26 mm
-OBJECT_MM_AT_JOINT_LIMITS = 30.0
+# the horizontal can stays within 10 mm over whole episodes; a standing or vertical one, once an arm joint
+# reaches its limit, drifts further (README "What is still different"): 24 mm at worst over both sets
+OBJECT_MM_AT_JOINT_LIMITS = 25.0
 
 # a spread of positions per orientation (the file's 4x4 grid is x outer, y inner)
 EPISODES = [("reference", flag, k) for flag in ("lr_switch", "laid_vertically", "upright") for k in (0, 6, 13)]
 EPISODES += [("validation", flag, k) for flag in ("lr_switch", "upright") for k in (2, 9)]
 RANDOM = ["random_00", "random_01", "random_03", "random_06"]  # random_00 drives the wrist into its limit
 HOLDS = ["lr_switch_00", "laid_vertically_00", "upright_00"]
-# SIMPLER's hand creeps at most 0.053 mm per step while holding a can still (all 12 holds)
+# SIMPLER's hand creeps at most 0.053 mm per step while holding a can still (all 12 holds), ours 0.051
+# (before the arm got its drives' impedance as armature: 0.15-0.31)
 CREEP_MM_PER_STEP = 0.1
 
 
@@ -83,7 +85,8 @@ def test_scripted_grasp_matches_simpler(state_env, source, flag, index):
     errors = replay.errors()
     assert replay.our_success == replay.simpler_success, f"{replay.name}: success label"
     assert errors["obj_mm_before_joint_limit"] <= OBJECT_MM, f"{replay.name}: object while SIMPLER's is grasped"
-    assert errors["obj_mm_while_grasped"] <= OBJECT_MM_AT_JOINT_LIMITS, f"{replay.name}: object at the joint limit"
+    whole_episode = OBJECT_MM if flag == "lr_switch" else OBJECT_MM_AT_JOINT_LIMITS
+    assert errors["obj_mm_while_grasped"] <= whole_episode, f"{replay.name}: object while SIMPLER's is grasped, limits included"
     if errors["held_at_end_simpler"]:
         assert errors["held_at_end_ours"], f"{replay.name}: SIMPLER still holds the can at the last step"
 
@@ -104,8 +107,6 @@ def test_holds_keep_the_can_wherever_simpler_does(holds):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason="PhysX 5 at 25 solver iterations leaves the squeezing fingers a residual "
-                                       "push: the hand creeps 0.15-0.31 mm per step (README 'What is still different')")
 def test_holding_still_the_hand_does_not_creep(holds):
     for replay in holds.values():
         creep = replay.creep()
