@@ -107,24 +107,16 @@ class _PlannedJointController(BaseController):
 
     def set_drive_property(self):
         n = len(self._px_joints)
-        stiffness = np.broadcast_to(self.config.stiffness, n)
-        damping = np.broadcast_to(self.config.damping, n)
+        stiffness = np.broadcast_to(np.asarray(self.config.stiffness, dtype=np.float64), n)
+        damping = np.broadcast_to(np.asarray(self.config.damping, dtype=np.float64), n)
         force_limit = np.broadcast_to(self.config.force_limit, n)
-        armature = np.broadcast_to(self.config.armature, n) + self.drive_impedance_armature()
+        armature = np.broadcast_to(np.asarray(self.config.armature, dtype=np.float64), n)
+        if self.config.armature_from_drive:  # each drive's impedance over one physics step
+            armature = armature + self._dt * (self._dt * stiffness + damping)
         for i, joint in enumerate(self._px_joints):
             joint.set_drive_properties(float(stiffness[i]), float(damping[i]), float(force_limit[i]), "force")
             joint.set_friction(float(self.config.friction))
             joint.set_armature([float(armature[i])])
-
-    def drive_impedance_armature(self) -> np.ndarray:
-        """Each joint's PD drive impedance over one physics step, dt * (dt * stiffness + damping), where the
-        config asks for it as armature (``armature_from_drive``); zeros otherwise."""
-        n = len(self._px_joints)
-        if not self.config.armature_from_drive:
-            return np.zeros(n)
-        stiffness = np.broadcast_to(np.asarray(self.config.stiffness, dtype=np.float64), n)
-        damping = np.broadcast_to(np.asarray(self.config.damping, dtype=np.float64), n)
-        return self._dt * (self._dt * stiffness + damping)
 
     @property
     def sensed_qpos(self) -> np.ndarray:
