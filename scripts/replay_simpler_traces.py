@@ -2,6 +2,7 @@
 
     .venv/bin/python scripts/replay_simpler_traces.py [--traces FILE] [--orientation horizontal ...]
                                                       [--limit N] [--no-probes] [--no-holds] [--json]
+    .venv/bin/python scripts/replay_simpler_traces.py --push [--json]
 
 Per group (the closing-on-nothing probes and each coke-can orientation): SIMPLER's and our success counts,
 how many episodes get the same success label, how many hold the can at the last step where SIMPLER's does,
@@ -9,6 +10,9 @@ and the worst per-step TCP position / rotation, finger and object (while SIMPLER
 The validation set's holds (grasp, lift, hold still) also give how far the hand creeps per step while nothing
 is commanded, ours and SIMPLER's.
 With --json, one JSON object with the groups and every replay's errors.
+With --push, the robot-free contact probe instead (``ood_bench/push_probe.py``): a heavy sphere pushes a lying
+coke can at its bottom face as it was pushed in SIMPLER's env (``tests/data/simpler_push.json``); per case the
+can's displacement and the turn of its axis, ours beside SIMPLER's.
 """
 
 from __future__ import annotations
@@ -33,9 +37,12 @@ def main(argv=None) -> int:
     parser.add_argument("--no-probes", action="store_true", help="skip the closing-on-nothing probes")
     parser.add_argument("--no-holds", action="store_true", help="skip the grasp-lift-hold sequences (validation set)")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    parser.add_argument("--push", action="store_true", help="run the robot-free push probe instead of the traces")
     args = parser.parse_args(argv)
     if args.limit is not None and args.limit < 1:
         parser.error("--limit must be at least 1")
+    if args.push:
+        return push(args.json)
     try:
         traces = fidelity.load_traces(args.traces)
     except (OSError, ValueError) as error:
@@ -60,6 +67,27 @@ def main(argv=None) -> int:
         return 0
     print(fidelity.format_summaries(summaries))
     print(f"\n{len(replays)} replays in {time.perf_counter() - started:.0f} s")
+    return 0
+
+
+def push(as_json: bool) -> int:
+    from ood_bench import push_probe
+    from ood_bench.env import PickEnv
+
+    reference = push_probe.load_push_reference()
+    env = PickEnv(obs_mode="state_dict")
+    ours = push_probe.push_lying_can(env, reference)
+    env.close()
+    rows = {name: {"ours": ours[name], "simpler": {k: case[k] for k in ("displacement_mm", "axis_yaw_deg")}}
+            for name, case in reference["cases"].items()}
+    if as_json:
+        print(json.dumps(rows, indent=1))
+        return 0
+    print(f"{'case':14s} {'ours: displacement mm':>26s} {'yaw deg':>8s}   {'SIMPLER: displacement mm':>26s} {'yaw deg':>8s}")
+    for name, row in rows.items():
+        o, r = row["ours"], row["simpler"]
+        print(f"{name:14s} {str(o['displacement_mm']):>26s} {o['axis_yaw_deg']:8.2f}   "
+              f"{str(r['displacement_mm']):>26s} {r['axis_yaw_deg']:8.2f}")
     return 0
 
 
