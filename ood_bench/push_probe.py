@@ -43,6 +43,7 @@ def push_lying_can(env, reference: dict) -> dict:
     spec = reference["pusher"]
     unwrapped = env.unwrapped
     velocity = np.array([-spec["speed_m_s"], 0.0, 0.0])
+    dt = 1.0 / unwrapped.sim_freq
     results = {}
     for name, case in reference["cases"].items():
         env.reset(options={"episode": coke_can_episode("vertical", tuple(reference["xy"]))})
@@ -54,7 +55,6 @@ def push_lying_can(env, reference: dict) -> dict:
         builder.add_sphere_collision(radius=spec["radius_m"], density=spec["density"])
         builder.initial_pose = sapien.Pose(path_start)
         pusher = rigid_body(builder.build(name="push_probe_sphere"))
-        dt = 1.0 / unwrapped.sim_freq
         for step in range(spec["physics_steps"]):  # as recorded: the pose set on the path, the velocity the push's
             pusher.entity.set_pose(sapien.Pose(path_start + velocity * step * dt))
             pusher.set_linear_velocity(velocity)

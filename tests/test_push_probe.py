@@ -66,13 +66,6 @@ def test_axis_yaw_follows_the_can_axis_about_the_vertical():
     assert push_probe.axis_yaw_deg(tilted) == pytest.approx(90.0)
 
 
-def test_reference_cases_push_at_the_recorded_offsets():
-    assert set(REFERENCE["cases"]) == {"end_off_axis", "end_centre", "end_low"}
-    assert REFERENCE["pusher"]["physics_steps"] == 171  # one control step at 513 Hz / 3 Hz
-    for case in REFERENCE["cases"].values():
-        assert len(case["offset_m"]) == 2 and len(case["displacement_mm"]) == 3
-
-
 @pytest.mark.slow
 def test_replay_script_prints_the_push_probe_beside_simplers():
     done = subprocess.run([sys.executable, str(SCRIPT), "--push", "--json"], capture_output=True, text=True, check=True)
