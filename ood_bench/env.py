@@ -23,7 +23,7 @@ from gymnasium.utils import seeding as gym_seeding
 from mani_skill.envs.sapien_env import BaseEnv
 from mani_skill.utils.structs.types import DefaultMaterialsConfig, SceneConfig, SimConfig
 
-from . import footprints, objects, protocol, scene
+from . import footprints, objects, protocol, scene, settle
 from .episode import (COKE_CAN_ORIENTATIONS, IDENTITY_QUAT, SIMPLER_DROP_HEIGHT, SIMPLER_XY_RANGE, EpisodeSpec,
                       PlacedObject)
 from .metrics import PickProgress, is_grasped
@@ -32,15 +32,6 @@ from .robot import (BASE_POSE, CAMERA_SIZE, CAMERA_UID, CONTROL_MODE, FINGER_LIN
 from .sapien_handles import rigid_body, sapien_object
 
 PROTOCOL = protocol.default()  # the default sim and control frequency (scenes/suites.yaml)
-SETTLE_SECONDS = (0.5, 0.5)  # locked, then free
-EXTRA_SETTLE_SECONDS = 1.5  # if the target still moves
-STILL_LINEAR, STILL_ANGULAR = 1e-3, 1e-2
-TARGET_LOCK = [False, False, False, True, True, False]  # x, y, z, rx, ry, rz: no tipping while it falls
-DISTRACTOR_LOCK = [True, True, False, True, True, False]  # distractors fall straight down
-
-
-def _sapien_pose(p, q=IDENTITY_QUAT) -> sapien.Pose:
-    return sapien.Pose(p=[float(v) for v in p], q=[float(v) for v in q])
 
 
 def _pose7(pose: sapien.Pose) -> np.ndarray:
@@ -76,8 +67,9 @@ class PickEnv(BaseEnv):
       ``"robot_texture"`` (one of ``scenes/suites.yaml``'s ``robot_textures``), ``"random_xy": True`` (an xy
       drawn in SIMPLER's grid range from the seed).
     Every reset builds a fresh scene, drops the objects from 0.5 m and settles them as SIMPLER does (tilt
-    locked for 0.5 s, free for 0.5 s, 1.5 s more while the target moves), then places the robot: the same
-    spec gives the same episode, whatever ran before it. ``seed`` seeds ``np_random`` as Gymnasium expects.
+    locked for 0.5 s, free for 0.5 s, 1.5 s more while the target moves; ``ood_bench/settle.py``), then places
+    the robot: the same spec gives the same episode, whatever ran before it. ``seed`` seeds ``np_random`` as
+    Gymnasium expects.
 
     **Success Conditions:**
     SIMPLER's, evaluated after every step (``ood_bench/metrics.py``): the target is lifted (more than 1 cm above
@@ -219,31 +211,15 @@ class PickEnv(BaseEnv):
         self._object_points = {a.name: footprints.collision_points(rigid_body(a))
                                for a in [self.target] + self.distractor_actors}
 
-    def _settle(self, seconds: float):
-        for _ in range(int(self.sim_freq * seconds)):  # as SIMPLER: int(sim_freq * t) steps at this sim_freq
-            self.scene.px.step()
-
     def _initialize_episode(self, env_idx, options: dict):
         spec = self._episode
         self.agent.robot.set_root_pose(PARKED_POSE)
-        placed = [(self.target, spec.target, TARGET_LOCK)]
-        placed += [(a, p, DISTRACTOR_LOCK) for a, p in zip(self.distractor_actors, spec.distractors)]
         drop_z = scene.TABLE_TOP_Z + SIMPLER_DROP_HEIGHT
-        for actor, p, lock in placed:
-            actor.set_pose(_sapien_pose([p.xy[0], p.xy[1], drop_z], p.quat))
-            actor.set_linear_velocity(np.zeros(3))
-            actor.set_angular_velocity(np.zeros(3))
-            actor.set_locked_motion_axes(lock)
-        self._settle(SETTLE_SECONDS[0])
-        for actor, _, _ in placed:
-            actor.set_locked_motion_axes([False] * 6)
-            actor.set_pose(actor.pose.sp)  # wake the body, as SIMPLER does
-            actor.set_linear_velocity(np.zeros(3))
-            actor.set_angular_velocity(np.zeros(3))
-        self._settle(SETTLE_SECONDS[1])
+        dropped = [(self.target, spec.target, settle.TARGET_LOCK)]
+        dropped += [(a, p, settle.DISTRACTOR_LOCK) for a, p in zip(self.distractor_actors, spec.distractors)]
+        placed = [(actor, settle.pose_above_table(p.xy, drop_z, p.quat), lock) for actor, p, lock in dropped]
+        settle.drop_and_settle(self.scene.px, self.sim_freq, placed, self.target)
         target = self.target
-        if np.linalg.norm(target.linear_velocity) > STILL_LINEAR or np.linalg.norm(target.angular_velocity) > STILL_ANGULAR:
-            self._settle(EXTRA_SETTLE_SECONDS)
         self.target_height_after_settle = float(target.pose.p[0, 2])
         self.settled_poses = {actor.name: _pose7(actor.pose.sp) for actor, _, _ in placed}
         self.agent.place(BASE_POSE)
