@@ -8,8 +8,8 @@ Run once; the result is committed and only read at run time. ``--resettle`` keep
 simulates and checks it again and records where it settles now; only a layout that fails a check is resampled.
 Each candidate layout is sampled (``ood_bench.layouts``), then simulated in the real env: it is rejected if
 objects start overlapping, if any object settles more than 3 cm from where it was dropped or off the table, if
-anything moves when the robot is placed and one zero action is applied, or if less than 30% of the target
-stays visible in the first overhead frame (compared with the same episode without distractors).
+anything moves more than 1 cm while the robot is placed and ten zero actions are applied, or if less than 30% of
+the target stays visible in the first overhead frame (compared with the same episode without distractors).
 """
 
 from __future__ import annotations
@@ -33,6 +33,7 @@ MIN_VISIBLE = 0.30
 MAX_VISIBLE = 0.92  # above this the "occluder" hides too little: resample (accepted in the last tries)
 MAX_SETTLE_SHIFT = 0.03
 MAX_START_MOTION = 0.01
+STILL_STEPS = 10  # zero actions after the robot is placed: 3.3 s, an approach's length
 MAX_TARGET_SHIFT = 0.005
 
 
@@ -61,11 +62,12 @@ def check(env, spec: EpisodeSpec, baseline: dict, lenient: bool = False) -> tupl
         if np.linalg.norm(pose[:2] - np.asarray(p.xy)) > MAX_SETTLE_SHIFT or pose[2] < protocol.table_height():
             return False, f"{name} settled {np.linalg.norm(pose[:2] - np.asarray(p.xy)):.3f} m away or off the table", {}
     visible = env.target_pixel_count(obs) / max(baseline["pixels"], 1)
-    env.step(np.zeros(7))
-    for name in names:
-        now = env.actor_pose(name)
-        if np.linalg.norm(now[:3] - settled[name][:3]) > MAX_START_MOTION:
-            return False, f"{name} moved when the robot was placed", {}
+    for _ in range(STILL_STEPS):  # a round object still rolling after SIMPLER's settling is rejected too
+        env.step(np.zeros(7))
+        for name in names:
+            now = env.actor_pose(name)
+            if np.linalg.norm(now[:3] - settled[name][:3]) > MAX_START_MOTION:
+                return False, f"{name} moved when the robot was placed", {}
     if visible < MIN_VISIBLE:
         return False, f"target only {visible:.0%} visible", {}
     if visible > MAX_VISIBLE and not lenient:
