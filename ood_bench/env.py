@@ -340,11 +340,22 @@ class PickEnv(BaseEnv):
         What ``render_mode="rgb_array"`` returns (and so what ManiSkill's ``RecordEpisode`` records by
         default): the env has no separate human render camera, a person looks where the policy looks.
         """
+        return self.overhead_frame()[0]
+
+    def overhead_frame(self) -> tuple[torch.Tensor, np.ndarray]:
+        """The green-screened overhead frame (uint8 (1, 512, 640, 3)) and where it shows the robot or an object
+        (bool (512, 640): the pixels the green screen keeps), rendered from the current state."""
         self.scene.update_render(update_sensors=True, update_human_render_cameras=False)
         camera = self.scene.sensors[CAMERA_UID]
         camera.capture()
         images = camera.get_obs(rgb=True, depth=False, position=False, segmentation=True)
-        return self._green_screen(images["rgb"], images["segmentation"])
+        kept = np.isin(images["segmentation"][0, ..., 0].cpu().numpy(), self._keep_ids)
+        return self._green_screen(images["rgb"], images["segmentation"]), kept
+
+    @property
+    def overlay(self) -> np.ndarray | None:
+        """The real photo that replaces table and floor (uint8 (512, 640, 3)), or None without a green screen."""
+        return self._overlay
 
     # ------------------------------------------------------------------ conveniences
     @property

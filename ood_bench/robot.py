@@ -16,6 +16,7 @@ import numpy as np
 import sapien
 from mani_skill.agents.base_agent import BaseAgent
 from mani_skill.sensors.camera import CameraConfig
+from mani_skill.utils.sapien_utils import set_articulation_render_material
 
 from . import assets
 from .controllers import EEDeltaPoseAlignPlannerConfig, GripperDeltaTargetPlannerConfig
@@ -72,6 +73,12 @@ TCP_LINK = "link_gripper_tcp"
 CAMERA_UID = "overhead_camera"
 CAMERA_INTRINSIC = np.array([[425.0, 0.0, 320.0], [0.0, 425.0, 256.0], [0.0, 0.0, 1.0]])
 CAMERA_SIZE = (640, 512)
+# SIMPLER's camera planes (ManiSkill2's CameraConfig defaults): where the arm comes within 0.1 m of the camera, the
+# near plane cuts the closest link open and the table shows through it in SIMPLER's frame, so it must here too
+CAMERA_NEAR, CAMERA_FAR = 0.1, 10.0
+# SIMPLER overrides every robot render material (CustomSceneEnv._load_agent, unless disable_bad_material): the arm's
+# specular highlights in its frames come from this, not from the meshes' own materials
+ROBOT_RENDER_MATERIAL = dict(specular=0.9, roughness=0.3)
 
 
 def urdf_relative_path(texture: str) -> str:
@@ -133,7 +140,7 @@ class GoogleRobotStatic(BaseAgent):
     def _sensor_configs(self):
         return [CameraConfig(
             uid=CAMERA_UID, pose=sapien.Pose(q=[0.5, 0.5, -0.5, 0.5]), width=CAMERA_SIZE[0], height=CAMERA_SIZE[1],
-            intrinsic=CAMERA_INTRINSIC, near=0.01, far=10, mount=self.robot.links_map["link_camera"],
+            intrinsic=CAMERA_INTRINSIC, near=CAMERA_NEAR, far=CAMERA_FAR, mount=self.robot.links_map["link_camera"],
             shader_pack="default",
         )]
 
@@ -143,6 +150,7 @@ class GoogleRobotStatic(BaseAgent):
         self.init_qpos = np.array([INIT_QPOS[n] for n in names])
         self.finger_qpos_index = [names.index(n) for n in GRIPPER_JOINTS]
         self._px_robot = sapien_object(self.robot)  # every substep: numpy on the SAPIEN object, no tensors
+        set_articulation_render_material(self._px_robot, **ROBOT_RENDER_MATERIAL)
 
     def before_simulation_step(self):
         self.controller.before_simulation_step()

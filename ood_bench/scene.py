@@ -57,10 +57,13 @@ def add_lighting(scene):
 
 
 def load_overlay(width: int, height: int) -> np.ndarray:
-    """The real photo as RGB uint8, resized (bilinear, as SIMPLER does) to the camera size."""
+    """The real photo as RGB uint8 at the camera size, computed as SIMPLER computes it, so that every background
+    pixel is SIMPLER's: scaled to [0, 1] and resized bilinearly in float64, written into the camera's float32
+    colour image, and truncated to uint8 as that image is."""
     path = assets.raw_file(assets.SIMPLER_REPO, OVERLAY_PATH)
-    image = cv2.cvtColor(cv2.imread(str(path)), cv2.COLOR_BGR2RGB)
-    return cv2.resize(image, (width, height))
+    image = cv2.cvtColor(cv2.imread(str(path)), cv2.COLOR_BGR2RGB) / 255
+    resized = cv2.resize(image, (width, height)).astype(np.float32)
+    return np.uint8(np.clip(resized, 0, 1) * 255)
 
 
 def green_screen(rgb: np.ndarray, segmentation: np.ndarray, keep_ids: np.ndarray, overlay: np.ndarray) -> np.ndarray:
