@@ -77,9 +77,9 @@ def main():
     parser.add_argument("--episodes", type=int, default=3)
     parser.add_argument("--simpler-python", help="python of an environment with SimplerEnv's ManiSkill2_real2sim")
     args = parser.parse_args()
-    from ood_bench import protocol, suites
+    from ood_bench.benchmark import protocol, suites
     from ood_bench.policies import make_policy
-    from ood_bench.rollout import IMAGE_OBS_MODE, STATE_OBS_MODE, make_env, rollout
+    from ood_bench.run.rollout import IMAGE_OBS_MODE, STATE_OBS_MODE, make_env, rollout
 
     coke_can = suites.episodes("coke_can")
     episodes = [coke_can[round(i * len(coke_can) / args.episodes)] for i in range(args.episodes)]

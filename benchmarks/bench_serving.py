@@ -47,7 +47,7 @@ def frame(client: int, step: int) -> np.ndarray:
 
 
 def client_main(uri, client, calls, barrier, queue):
-    from ood_bench.policies.client import RemotePolicy
+    from ood_bench.policies.serving.client import RemotePolicy
 
     frames = [frame(client, step) for step in range(calls)]
     remote = RemotePolicy(uri, token=TOKEN)

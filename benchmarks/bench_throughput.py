@@ -37,7 +37,7 @@ OUTCOME = ("success", "grasped", "consecutive_grasp", "lifted", "n_lift_signific
 
 
 def slice_ids(count: int) -> list[str]:
-    from ood_bench import suites
+    from ood_bench.benchmark import suites
 
     episodes = suites.episodes("ood")
     return [episodes[round(i * len(episodes) / count)].id for i in range(count)]

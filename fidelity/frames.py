@@ -1,7 +1,7 @@
 """The overhead frame at SIMPLER's recorded state: ours against SIMPLER's own frame of that state.
 
 SIMPLER's renderer (SAPIEN 2.2.2) drew 8 episodes of its scripted grasps at 7 steps each
-(``../shared/reference/simpler_frames.{json,npz}``). Putting our scene into exactly those states (robot qpos by
+(``simpler_frames.{json,npz}``: frames, actor segmentation and states). Putting our scene into exactly those states (robot qpos by
 joint name, can pose) and rendering isolates what the renderer shows differently from what the physics does.
 
 The compact copy kept with the tests (``tests/data/simpler_frames.npz``, made by ``compact``) stores, per frame,
@@ -132,8 +132,8 @@ def put_in_state(env, state: dict) -> None:
 
 def render_at_states(frames: list[ReferenceFrame]):
     """Yield (reference frame, our frame at its state, our robot and object pixels, SIMPLER's whole frame)."""
-    from ood_bench.env import PickEnv
-    from ood_bench.episode import coke_can_episode
+    from ood_bench.benchmark.episode import coke_can_episode
+    from ood_bench.sim.env import PickEnv
 
     env = None
     try:
@@ -163,7 +163,7 @@ def run(path: Path | str = DEFAULT_REFERENCE, episodes=None) -> list[FrameCompar
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command")
-    make = sub.add_parser("compact", help="write the compact copy of ../shared/reference's frames")
+    make = sub.add_parser("compact", help="write the compact copy of a folder holding simpler_frames.json and .npz")
     make.add_argument("shared_reference", type=Path)
     make.add_argument("--out", type=Path, default=DEFAULT_REFERENCE)
     parser.add_argument("--reference", type=Path, default=DEFAULT_REFERENCE)

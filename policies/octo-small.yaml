@@ -3,7 +3,6 @@ name: octo-small
 display_name: Octo-Small
 description: Octo-Small (27M), JAX
 adapter: octo
-extra: octo                       # pip install 'ood-bench[octo]'
 checkpoint: rail-berkeley/octo-small  # Hugging Face id (loaded as hf://...) or a local directory
 protocol:                         # only what differs from the benchmark's (scenes/suites.yaml), as SimplerEnv's
   sim_freq: 501                   # scripts/octo_pick_coke_can_visual_matching.sh runs it: --sim-freq 501

@@ -7,7 +7,6 @@ name: openvla-fractal
 display_name: OpenVLA-fractal
 description: OpenVLA-7B fine-tuned on Fractal (RT-1 data), the ReVLA paper's baseline
 adapter: openvla
-extra: openvla                    # pip install 'ood-bench[openvla]'
 checkpoint: Sombit/orig_fractal  # inferred from the name (see above)
 unnorm_key: fractal20220817_data  # BOUNDS_Q99 statistics inside the checkpoint's config
 prompt_format: raw                # raw: the bare instruction, as SimplerEnv/ReVLA pass it;

@@ -4,7 +4,6 @@ name: openvla
 display_name: OpenVLA
 description: OpenVLA-7B (Open X-Embodiment mixture), Hugging Face custom code
 adapter: openvla
-extra: openvla                    # pip install 'ood-bench[openvla]'
 checkpoint: openvla/openvla-7b    # Hugging Face id or a local directory (--checkpoint PATH_OR_ID)
 unnorm_key: fractal20220817_data  # BOUNDS_Q99 statistics inside the checkpoint's config
 prompt_format: raw                # raw: the bare instruction, as SimplerEnv/ReVLA pass it;

@@ -7,7 +7,6 @@ name: revla-d-gradual
 display_name: ReVLA (D gradual)
 description: ReVLA variant 'D gradual' (paper Tables II-III)
 adapter: openvla
-extra: openvla                    # pip install 'ood-bench[openvla]'
 checkpoint: Sombit/openvla_flip_dino_gradual  # inferred from the name (see above)
 unnorm_key: fractal20220817_data  # BOUNDS_Q99 statistics inside the checkpoint's config
 prompt_format: raw                # raw: the bare instruction, as SimplerEnv/ReVLA pass it;

@@ -3,7 +3,6 @@ name: rt-1-x
 display_name: RT1-X
 description: RT-1-X, TensorFlow SavedModel run as a tf-agents policy
 adapter: rt1x
-extra: rt1                        # pip install 'ood-bench[rt1]'
 # A local directory: the unpacked Open X-Embodiment release
 # (gs://gdm-robotics-open-x-embodiment/open_x_embodiment_and_rt_x_oss/rt_1_x_tf_trained_for_002272480_step.zip),
 # found relative to the working directory or to $OOD_BENCH_CHECKPOINT_DIR.

@@ -4,10 +4,9 @@ name: scripted
 display_name: Scripted oracle
 description: privileged scripted grasp-and-lift policy (reads simulator state)
 adapter: scripted
-extra: null                       # no extra: part of the base install
 checkpoint: null                  # nothing to load
 
-# Tunables of the oracle (ood_bench/policies/scripted.py reads them from here; override with --set KEY=VALUE)
+# Tunables of the oracle (ood_bench/policies/oracle/scripted.py reads them from here; override with --set KEY=VALUE)
 hover_m: 0.08  # approach this far above the grasp point before descending
 funnel_gain: 1.5  # while approaching, the height above the grasp point is at most gain * horizontal error
 lift_m: 0.10  # lift the TCP this far above the grasp point
@@ -47,7 +46,7 @@ retry: true
 retry_min_steps_left: 22  # no retry when fewer steps than this are left
 release_steps: 2  # gripper -1 (and back up) for this many steps before a retry
 retry_hover_m: 0.05
-# Among distractors (ood_bench/policies/clearance.py: the objects' and the open gripper's shapes, privileged state)
+# Among distractors (ood_bench/policies/oracle/clearance.py: the objects' and the open gripper's shapes, privileged state)
 max_grasp_width_m: 0.11  # to keep clear of a neighbour, close across any side up to this wide (open fingers: 0.14) ...
 width_cost_per_m: 20.0  # ... at a cost of this many radians of turn per metre of half width more than the narrowest
 grasp_clearance_m: [0.03, 0.015, 0.008]  # the open gripper this far from every neighbour at the grasp pose, level by level

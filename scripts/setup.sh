@@ -61,7 +61,7 @@ install_python_packages() {
     log "installing torch (CPU)"
     .venv/bin/pip install -q "torch==2.13.0" || .venv/bin/pip install -q torch --index-url https://download.pytorch.org/whl/cpu
   fi
-  log "installing ood-bench, its test extras and Ray (the Ray executor's tests)"
+  log "installing ood-bench, its test extras (the docs tools among them) and Ray (the Ray executor's tests)"
   .venv/bin/pip install -q -e ".[dev,ray]"
 }
 

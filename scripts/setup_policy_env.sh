@@ -111,5 +111,17 @@ esac
 log "installing ood-bench's policies part and the framework"
 "${pip[@]}" -r "$requirements"
 "${pip[@]}" --no-deps -e .
+# OpenVLA's vision backbone is timm's, and timm imports torchvision, whose compiled ops must match torch. A torch
+# taken from a local CPU build (pip's find-links) beside PyPI's torchvision (a CUDA build) does not import; replace
+# the pair by one that is built together (the same pair the CPU wheels of this architecture come in).
+if [ "$name" = openvla ] && ! "$venv/bin/python" -c "import torchvision" >/dev/null 2>&1; then
+  case "$(uname -m)" in
+    aarch64) pair=("torch==2.9.1" "torchvision==0.24.1") ;;
+    *) pair=("torch==2.14.1" "torchvision==0.29.1") ;;
+  esac
+  log "torchvision does not import beside this torch; installing ${pair[*]}, built together"
+  "${pip[@]}" "${pair[@]}"
+  "$venv/bin/python" -c "import timm, torchvision"
+fi
 "$venv/bin/python" -c "import ood_bench.policies"
 log "done: serve with $venv/bin/ood-bench serve --policy NAME, run with .venv/bin/ood-bench run --policy remote://HOST:PORT"

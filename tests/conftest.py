@@ -21,7 +21,7 @@ def output_dir() -> Path:
 @pytest.fixture(scope="session")
 def env():
     """One PickEnv shared by the slow tests (building one takes ~10 s)."""
-    from ood_bench.env import PickEnv
+    from ood_bench.sim.env import PickEnv
 
     e = PickEnv()
     yield e

@@ -4,7 +4,7 @@ import json
 
 SLICE = ["single/pear/004", "single/tomato_soup_can/004", "horizontal/012"]
 OUTCOME = ("episode_id", "success", "grasped", "consecutive_grasp", "lifted", "n_lift_significant", "steps", "error",
-           "target", "setting", "robot_texture", "obj_x", "obj_y", "prompt")
+           "target", "robot_texture", "obj_x", "obj_y", "prompt")
 
 
 def records_of(folder):

@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from ood_bench import assets, paths
+from ood_bench.benchmark import assets, catalogue, paths
 
 
 def test_manifest_is_complete_and_pinned():
@@ -109,4 +109,4 @@ def test_prepared_ycb_objects_are_centred_and_fit():
         np.testing.assert_allclose(lo, visual.bounds[0], atol=0.0025)
         np.testing.assert_allclose(hi, visual.bounds[1], atol=0.0025)
         assert "map_Kd texture_map.png\n" in (folder / "visual.mtl").read_text()
-        assert meta["mass_kg"] == assets.ycb_metadata(name)["mass_kg"]
+        assert meta["mass_kg"] == catalogue.get(name).mass_kg

@@ -3,9 +3,10 @@
 import numpy as np
 import pytest
 
-from ood_bench import footprints
-from ood_bench.policies import clearance, make_policy
-from ood_bench.policies.rotations import quat_to_matrix
+from ood_bench.benchmark.rotations import quat_to_matrix
+from ood_bench.policies import make_policy
+from ood_bench.policies.oracle import clearance
+from ood_bench.sim import footprints
 
 # the TCP at the start of an episode (robot-base frame), as PickEnv reports it
 START_TCP = [0.4394, -0.2184, 0.9619, 0.1601, -0.6039, 0.7802, -0.0325]
@@ -42,7 +43,7 @@ def state(target_xy, obstacles=()):
         target_pose=np.array([0, 0, 0.92, 1.0, 0, 0, 0]), target_height_after_settle=0.92,
         finger_qpos=np.zeros(2), open_gripper_hulls_at_tcp=GRIPPER,
         target_footprint_at_base=footprints.footprint(target)[0], target_z_range_at_base=footprints.footprint(target)[1],
-        obstacle_footprints_at_base=np.array([f for f, _ in shapes]).reshape(-1, footprints.DIRECTIONS, 2),
+        obstacle_footprints_at_base=np.array([f for f, _ in shapes]).reshape(-1, footprints.FOOTPRINT_SIDES, 2),
         obstacle_z_ranges_at_base=np.array([z for _, z in shapes]).reshape(-1, 2))
 
 
@@ -56,7 +57,7 @@ def planned(s):
 def test_footprint_circumscribes_the_points():
     vertices, z = footprints.footprint(cylinder((0.3, -0.1), 0.05, 0.12))
     radius = np.linalg.norm(vertices - [0.3, -0.1], axis=1)
-    assert vertices.shape == (footprints.DIRECTIONS, 2) and np.all(radius >= 0.05 - 1e-9) and np.all(radius < 0.0511)
+    assert vertices.shape == (footprints.FOOTPRINT_SIDES, 2) and np.all(radius >= 0.05 - 1e-9) and np.all(radius < 0.0511)
     np.testing.assert_allclose(z, [TABLE_Z, TABLE_Z + 0.12])
     corners, _ = footprints.footprint(box((-0.02, -0.01, 0), (0.02, 0.01, 0.1)))
     assert {tuple(np.round(c, 9)) for c in corners} == {(0.02, 0.01), (-0.02, 0.01), (-0.02, -0.01), (0.02, -0.01)}
@@ -84,7 +85,7 @@ def test_the_fingers_close_across_the_targets_narrowest_side_and_meet_it_midway(
     policy, other = planned(centred), planned(shifted)
     closing = policy.goal_rotation[:2, 1] / np.linalg.norm(policy.goal_rotation[:2, 1])
     assert abs(closing[1]) > np.cos(np.deg2rad(25))  # across the oval's 6 cm side (base y), not its 10 cm one
-    assert clearance.extent_along(centred["target_footprint_at_base"], closing)[0] <= 0.0305 + policy.width_tie
+    assert clearance.extent_along(centred["target_footprint_at_base"], closing)[0] <= 0.0305 + policy.settings.width_tie_m
     assert np.allclose(other.goal_rotation, policy.goal_rotation)
     assert (other.grasp_point - policy.grasp_point)[:2] @ closing == pytest.approx(0.02 * closing[1], abs=1e-6)
 
@@ -122,7 +123,7 @@ def test_a_neighbour_in_the_closing_path_turns_the_gripper_away(side):
     obstacles = clearance.objects_in(s)
     before = clearance.clearance(clearance.gripper_bodies(alone.grasp_point, alone.goal_rotation, hulls), obstacles)
     after = clearance.clearance(clearance.gripper_bodies(policy.grasp_point, policy.goal_rotation, hulls), obstacles)
-    assert before < 0 and after >= policy.grasp_clearance[0] and after == pytest.approx(policy.grasp_gap)
+    assert before < 0 and after >= policy.settings.grasp_clearance_m[0] and after == pytest.approx(policy.grasp_gap)
     new_closing = policy.goal_rotation[:2, 1] / np.linalg.norm(policy.goal_rotation[:2, 1])
     assert abs(new_closing @ closing / np.linalg.norm(closing)) < np.cos(np.deg2rad(45))
 
@@ -144,15 +145,15 @@ def test_the_approach_passes_above_a_tall_object_on_the_way():
     s = state(tuple(target), [(on_the_way, 0.04, 0.176)])  # a sugar box's height, half way
     policy = planned(s)
     rotation = quat_to_matrix(START_TCP[3:])
-    goal = policy.grasp_point + [0, 0, policy.hover]
+    goal = policy.grasp_point + [0, 0, policy.settings.hover_m]
     raised = policy._pass_above(s, start, rotation, goal)
     assert raised[2] > goal[2] + 0.02 and np.allclose(raised[:2], goal[:2])
     sugar_box = clearance.objects_in(s, with_target=True)[1]
     for along in np.linspace(0, 1, 41):  # on the straight way, every gripper part that comes near it passes above it
         tcp = start + along * (raised - start)
         for part in clearance.gripper_bodies(tcp, rotation, GRIPPER):
-            if clearance.gap(part, sugar_box) < policy.pass_margin:
-                assert part.bottom >= sugar_box.top + policy.pass_height - 0.005
+            if clearance.gap(part, sugar_box) < policy.settings.pass_margin_m:
+                assert part.bottom >= sugar_box.top + policy.settings.pass_height_m - 0.005
     alone = state(tuple(target))
     assert np.allclose(planned(alone)._pass_above(alone, start, rotation, goal), goal)
 
@@ -162,7 +163,7 @@ def test_a_gripper_too_low_to_pass_rises_before_it_moves_on():
     target = np.array([0.62, -0.05])
     s = state(tuple(target), [(start[:2] + 0.5 * (target - start[:2]), 0.04, 0.176)])
     policy = planned(s)
-    goal = policy._pass_above(s, start, quat_to_matrix(START_TCP[3:]), policy.grasp_point + [0, 0, policy.hover])
+    goal = policy._pass_above(s, start, quat_to_matrix(START_TCP[3:]), policy.grasp_point + [0, 0, policy.settings.hover_m])
     assert goal[2] > start[2] + 0.05
     assert np.linalg.norm(goal[:2] - start[:2]) < 0.5 * np.linalg.norm(target - start[:2])
 
@@ -177,4 +178,4 @@ def test_where_the_arm_cannot_reach_the_pass_height_it_passes_lower():
     assert first[2] > 0  # it asks to rise above what stands on the way
     for step in range(1, 4):  # the TCP does not move (out of reach): each stall lowers the pass
         policy.act(dict(state=s, step=step))
-    assert policy.pass_relief == pytest.approx(3 * policy.stall_hover_drop) and policy.hover_now == policy.hover
+    assert policy.pass_relief == pytest.approx(3 * policy.settings.stall_hover_drop_m) and policy.hover_now == policy.settings.hover_m

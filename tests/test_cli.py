@@ -4,8 +4,8 @@ import json
 import shutil
 
 import pytest
+from cliutil import one_line_error, ood_bench
 
-from cliutil import ood_bench, one_line_error
 from ood_bench.policies.registry import policy_dir
 
 
@@ -69,7 +69,7 @@ def faulty_policy_dir(tmp_path):
     shutil.copy(policy_dir() / "scripted.yaml", folder / "scripted.yaml")
     for name, cls in (("raises", "RaisingPolicy"), ("nan", "NaNPolicy"), ("wrong-shape", "WrongShapePolicy")):
         (folder / f"{name}.yaml").write_text(
-            f"name: {name}\ndisplay_name: {name}\nadapter: 'faulty_policies:{cls}'\ncheckpoint: null\nextra: null\n")
+            f"name: {name}\ndisplay_name: {name}\nadapter: 'faulty_policies:{cls}'\ncheckpoint: null\n")
     return folder
 
 
@@ -92,7 +92,7 @@ def test_failing_policies_fail_their_episode_and_the_run_goes_on(tmp_path, fault
 def test_corrupt_asset_names_the_fix(tmp_path):
     import shutil
 
-    from ood_bench import paths
+    from ood_bench.benchmark import paths
 
     cache = tmp_path / "cache"
     shutil.copytree(paths.cache_dir(), cache)

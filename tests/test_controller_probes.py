@@ -1,5 +1,5 @@
-"""Our controller replays SIMPLER's own env responses (tests/data/controller_probes.json, a copy of
-../shared/reference/controller_probes.json)."""
+"""Our controller replays SIMPLER's own env responses (tests/data/controller_probes.json, recorded
+there)."""
 
 import json
 from pathlib import Path
@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ood_bench.episode import coke_can_episode
+from ood_bench.benchmark.episode import coke_can_episode
 
 pytestmark = pytest.mark.slow
 PROBES = json.loads((Path(__file__).resolve().parent / "data" / "controller_probes.json").read_text())["probes"]

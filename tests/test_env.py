@@ -6,9 +6,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ood_bench import suites
-from ood_bench.episode import COKE_CAN_ORIENTATIONS, EpisodeSpec, PlacedObject, coke_can_episode
-from ood_bench.scene import TABLE_TOP_Z
+from ood_bench.benchmark import catalogue, suites
+from ood_bench.benchmark.episode import COKE_CAN_ORIENTATIONS, EpisodeSpec, PlacedObject, coke_can_episode
+from ood_bench.sim.scene import TABLE_TOP_Z
 
 pytestmark = pytest.mark.slow
 PROBES = json.loads((Path(__file__).resolve().parent / "data" / "controller_probes.json").read_text())
@@ -34,7 +34,7 @@ def test_overlay_keeps_robot_and_object_and_replaces_the_table(env, orientation,
     assert np.array_equal(rgb[table], overlay[table])  # table pixels are the real photo
     assert np.abs(rgb[target].astype(int) - overlay[target].astype(int)).mean() > 20  # the can is rendered
     assert np.abs(rgb[robot].astype(int) - overlay[robot].astype(int)).mean() > 20  # so is the robot
-    from ood_bench.preview import save_image
+    from ood_bench.run.media import save_image
 
     save_image(output_dir / f"observation_coke_can_{orientation}.png", rgb)
 
@@ -55,8 +55,8 @@ def test_initial_tcp_pose_in_base_frame(env):
 
 
 def test_arm_joints_carry_their_drive_impedance_as_armature(env):
-    from ood_bench import robot
-    from ood_bench.sapien_handles import sapien_object
+    from ood_bench.sim import robot
+    from ood_bench.sim.handles import sapien_object
 
     env.reset(options={"episode": coke_can_episode("horizontal", (-0.235, 0.2))})
     dt = 1.0 / env.unwrapped.sim_freq
@@ -77,6 +77,16 @@ def test_camera_matches_simpler(env):
     np.testing.assert_allclose(np.ravel(pose.raw_pose.numpy())[:3], [0.2040, 0.2004, 1.2924], atol=2e-3)
 
 
+def test_the_scene_geometry_the_layout_sampler_reads(env):
+    from test_layouts import SCENE
+
+    env.reset(options={"episode": suites.find_episode("single/pear/004").spec})
+    geometry = env.scene_geometry()
+    np.testing.assert_allclose(geometry.camera_xy, SCENE.camera_xy, atol=2e-4)
+    np.testing.assert_allclose(geometry.gripper_start_xy, SCENE.gripper_start_xy, atol=2e-4)
+    np.testing.assert_allclose(geometry.table_xy, SCENE.table_xy, atol=1e-9)
+
+
 def test_same_spec_gives_the_same_episode(env):
     spec = EpisodeSpec(target=PlacedObject("tomato_soup_can", (-0.12, 0.42)), robot_texture="recolor_cabinet_visual_matching_1")
     poses = []
@@ -89,7 +99,7 @@ def test_same_spec_gives_the_same_episode(env):
     np.testing.assert_allclose(poses[0][1], poses[1][1], atol=1e-6)
 
 
-@pytest.mark.parametrize("target", list(suites.suites_file()["ood_targets"]))
+@pytest.mark.parametrize("target", catalogue.ood_targets())
 def test_ood_targets_rest_in_their_canonical_pose(env, target):
     env.reset(options={"episode": EpisodeSpec(target=PlacedObject(target, (-0.235, 0.2)))})
     pose = env.settled_poses[target]
@@ -140,8 +150,8 @@ def test_a_state_only_env_renders_the_first_frame_on_demand(env):
     """Physics only (what the scripted oracle runs in) renders nothing by itself, but a frame rendered on demand
     (``rollout.overhead_frame``: the first frame a run keeps) is the green-screened frame the image observation
     shows, and the physics is the same."""
-    from ood_bench.env import PickEnv
-    from ood_bench.rollout import overhead_frame
+    from ood_bench.run.rollout import overhead_frame
+    from ood_bench.sim.env import PickEnv
 
     episode = suites.find_episode("distractor/pear/004")
     obs, _ = env.reset(options={"episode": episode.spec})

@@ -1,6 +1,6 @@
 """The policy's frame: ours at SIMPLER's recorded state against SIMPLER's own frame of that state.
 
-``tests/data/simpler_frames.npz`` is a compact copy of ``../shared/reference/simpler_frames.{json,npz}`` (8
+``tests/data/simpler_frames.npz`` is a compact copy of SIMPLER's own rendered frames (8
 scripted episodes over the 4 robot textures, 7 steps each, rendered by SIMPLER's SAPIEN 2.2.2 on lavapipe);
 ``python -m fidelity.frames`` prints the whole table.
 """
@@ -28,7 +28,7 @@ def test_the_reference_covers_every_robot_texture_and_orientation():
 
 
 def test_the_green_screen_gives_simplers_background_to_the_bit():
-    from ood_bench import scene
+    from ood_bench.sim import scene
 
     overlay = scene.load_overlay(640, 512)
     for ref in REFERENCE:

@@ -10,14 +10,14 @@ pytestmark = pytest.mark.slow
 
 def test_gymnasium_check_env_through_cpu_gym_wrapper():
     from gymnasium.utils.env_checker import check_env
-    from mani_skill.utils.wrappers import CPUGymWrapper
+
+    from ood_bench.sim.wrappers import CPUGymWrapper
 
     env = CPUGymWrapper(gym.make("ood_bench:OodBench-PickCokeCanHorizontal-v0", obs_mode="state_dict"))
     try:
-        # the render check re-makes the env in every declared mode ("human" opens a window: no display here) and
-        # the close check re-makes it from its spec (ManiSkill's wrappers do not record their arguments);
-        # rendering is checked below, and closing twice here
-        check_env(env, skip_render_check=True, skip_close_check=True)
+        # the render check re-makes the env in every declared mode ("human" opens a window: no display here);
+        # rendering is checked below. The close check re-makes it from its spec.
+        check_env(env, skip_render_check=True)
         env.reset(seed=7)
         first = env.unwrapped.np_random.random()
         env.reset(seed=7)
@@ -25,6 +25,19 @@ def test_gymnasium_check_env_through_cpu_gym_wrapper():
     finally:
         env.close()
         env.close()
+
+
+def test_an_env_is_remade_from_its_spec_with_its_time_limit():
+    env = gym.make("ood_bench:OodBench-PickCokeCanVertical-v0", obs_mode="state_dict", max_episode_steps=2)
+    again = gym.make(env.spec)
+    try:
+        assert again.spec.max_episode_steps == env.spec.max_episode_steps == 2
+        assert again.unwrapped.episode.orientation == "vertical"
+        again.reset(seed=0)
+        assert [bool(again.step(np.zeros(7))[3]) for _ in range(2)] == [False, True]
+    finally:
+        env.close()
+        again.close()
 
 
 @pytest.mark.parametrize("render_mode", ["rgb_array", "sensors"])

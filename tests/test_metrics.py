@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from ood_bench.metrics import PickProgress, angle_between_deg, finger_side_grasps, is_grasped
+from ood_bench.sim.metrics import PickProgress, angle_between_deg, finger_side_grasps, is_grasped
 
 OPEN = np.array([0.0, 1.0, 0.0])  # a finger's opening direction (+y of the link)
 

@@ -2,15 +2,15 @@
 
 import pytest
 
-from ood_bench import protocol, suites
+from ood_bench.benchmark import protocol, suites
 from ood_bench.policies import load_policy_config, make_policy
 
 
 @pytest.mark.slow
 def test_env_at_octos_501_hz_runs_a_scripted_episode():
-    from ood_bench.rollout import make_env, rollout
+    from ood_bench.run.rollout import make_env, rollout
 
-    env = make_env(protocol.for_policy(load_policy_config("octo-base")))
+    env = make_env(protocol.resolve(load_policy_config("octo-base")["protocol"]))
     try:
         assert (env.sim_freq, env.control_freq) == (501, 3)
         assert env.sim_timestep == pytest.approx(1 / 501) and env.control_timestep == pytest.approx(1 / 3)

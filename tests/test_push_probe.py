@@ -18,10 +18,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ood_bench import push_probe
+from fidelity import push_probe
 
 REFERENCE = push_probe.load_push_reference()
-SCRIPT = Path(__file__).resolve().parent.parent / "scripts" / "replay_simpler_traces.py"
+ROOT = Path(__file__).resolve().parent.parent
 # along the push and sideways (mm), the turn of the can's axis (deg)
 ALONG_MM, SIDEWAYS_MM, YAW_DEG = 1.0, 1.0, 0.5
 
@@ -37,7 +37,7 @@ def assert_moves_as_simplers(results):
 
 
 def _push(**sim_config):
-    from ood_bench.env import PickEnv
+    from ood_bench.sim.env import PickEnv
 
     env = PickEnv(obs_mode="state_dict", sim_config=sim_config)
     try:
@@ -68,7 +68,8 @@ def test_axis_yaw_follows_the_can_axis_about_the_vertical():
 
 @pytest.mark.slow
 def test_replay_script_prints_the_push_probe_beside_simplers():
-    done = subprocess.run([sys.executable, str(SCRIPT), "--push", "--json"], capture_output=True, text=True, check=True)
+    done = subprocess.run([sys.executable, "-m", "fidelity.push_probe", "--json"], capture_output=True, text=True,
+                          check=True, cwd=ROOT)
     report = json.loads(done.stdout)
     assert set(report) == set(REFERENCE["cases"])
     for name, row in report.items():

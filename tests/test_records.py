@@ -5,11 +5,19 @@ import os
 
 import pandas as pd
 import pytest
-
-from ood_bench.records import REQUIRED_COLUMNS, RecordsError, RunError, RunStore, clean_records, load_records, read_records
 from recordkit import rec
-from ood_bench.rollout import check_action
-from ood_bench.runner import default_run_name
+
+from ood_bench.benchmark.records import (
+    REQUIRED_COLUMNS,
+    RecordsError,
+    RunError,
+    RunStore,
+    clean_records,
+    load_records,
+    read_records,
+)
+from ood_bench.run.rollout import check_action
+from ood_bench.run.runner import default_run_name
 
 META = dict(policy="scripted", suite="single", selection={})
 

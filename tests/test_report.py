@@ -10,15 +10,15 @@ from html.parser import HTMLParser
 
 import numpy as np
 import pytest
+from cliutil import one_line_error, ood_bench
+from recordkit import rec
 
-from cliutil import ood_bench, one_line_error
 from ood_bench import results as R
-from ood_bench.errors import UsageError
-from ood_bench.preview import save_thumbnail
-from ood_bench.records import RunStore, frame_path, video_path
+from ood_bench.benchmark.errors import UsageError
+from ood_bench.benchmark.records import RunStore, frame_path, video_path
 from ood_bench.report import build_report, figures
 from ood_bench.report.runs import outcome
-from recordkit import rec
+from ood_bench.run.media import save_thumbnail
 
 OPENVLA = [
     rec("openvla", "single/pear/000", True),
@@ -241,7 +241,7 @@ def test_outcome_of_a_record():
 
 
 def test_figures_have_labelled_axes_intervals_and_one_colour_per_policy(results, tmp_path):
-    from ood_bench.records import load_records
+    from ood_bench.benchmark.records import load_records
 
     records = load_records(results)
     tables = {t.key: t for t in R.build_tables(records)}

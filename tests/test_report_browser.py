@@ -7,8 +7,8 @@ from __future__ import annotations
 import json
 
 import pytest
-
 from cliutil import ood_bench
+
 from ood_bench.report.browser import HeadlessChromium, load_report
 
 pytestmark = pytest.mark.slow
@@ -26,7 +26,7 @@ def report(tmp_path_factory):
     policies = root / "policies"
     policies.mkdir()
     (policies / "raises.yaml").write_text("name: raises\ndisplay_name: Raises\nadapter: 'faulty_policies:RaisingPolicy'\n"
-                                          "checkpoint: null\nextra: null\n")
+                                          "checkpoint: null\n")
     proc = ood_bench("run", "--policy", "raises", "--episodes", FAILING, "--max-steps", "4", "--results-dir", results,
                      "--quiet", env={"OOD_BENCH_POLICY_DIR": str(policies)})
     assert proc.returncode == 0, proc.stderr

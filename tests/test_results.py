@@ -3,17 +3,15 @@
 from __future__ import annotations
 
 import io
-import json
 import math
-import os
 import re
 
 import pandas as pd
 import pytest
+from recordkit import ORIENTATIONS, rec
 
 from ood_bench import results as R
-from ood_bench.errors import UsageError
-from recordkit import ORIENTATIONS, rec
+from ood_bench.benchmark.errors import UsageError
 
 Z = 1.959963984540054
 
@@ -247,7 +245,7 @@ def test_paired_policies_mcnemar():
 
 # ---------------------------------------------------------------------------------------------- paper data
 
-# The paper's numbers, typed from DESIGN.md §1 (Dey et al. 2024, arXiv 2409.15250), as published.
+# The paper's numbers, typed from the paper (Dey et al. 2024, arXiv 2409.15250; docs/protocol.md), as published.
 PUBLISHED_II = {
     "RT1-X": "0.222 0.000 0.118 0.167 0.000 0.059 0.113 0.075 0.094",
     "Octo": "0.000 0.000 0.000 0.000 0.000 0.000 0.000 0.000 0.000",
@@ -303,7 +301,7 @@ def all_cells_records():
 
     for policy in list_policies():
         for cell in R.ood_cells():
-            rows.append(rec(policy, f"{cell.setting}/{cell.target}/000", False))
+            rows.append(rec(policy, f"{cell.suite}/{cell.target}/000", False))
         rows += [rec(policy, f"{o}/000", True) for o in ORIENTATIONS]
     return pd.DataFrame(rows)
 

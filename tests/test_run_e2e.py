@@ -9,7 +9,6 @@ import sys
 import time
 
 import pytest
-
 from cliutil import TESTS, ood_bench
 from proctools import children, running
 from runkit import SLICE, outcomes, records_of, run_cmd
@@ -35,8 +34,8 @@ def test_clean_run_records_every_field(clean_run):
 def test_first_frames_are_kept_as_the_run_goes(clean_run, env):
     import cv2
 
-    from ood_bench import suites
-    from ood_bench.records import frame_path
+    from ood_bench.benchmark import suites
+    from ood_bench.benchmark.records import frame_path
 
     for episode_id in SLICE:
         frame = cv2.imread(str(frame_path(clean_run, episode_id)))[..., ::-1]

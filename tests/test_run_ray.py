@@ -9,10 +9,10 @@ import sys
 import time
 
 import pytest
-
-from cliutil import TESTS, ood_bench
-from ood_bench.records import frame_path, video_path
+from cliutil import TESTS, one_line_error, ood_bench
 from runkit import SLICE, outcomes, records_of, run_cmd
+
+from ood_bench.benchmark.records import frame_path, video_path
 
 ray = pytest.importorskip("ray", reason="the Ray executor needs ray (pip install 'ood-bench[ray]')")
 pytestmark = pytest.mark.slow
@@ -74,7 +74,7 @@ def test_a_failing_policy_fails_its_episodes_and_the_ray_run_goes_on(tmp_path, r
     policies = tmp_path / "policies"
     policies.mkdir()
     (policies / "raising.yaml").write_text("name: raising\ndisplay_name: Raising\nadapter: 'faulty_policies:RaisingPolicy'\n"
-                                          "checkpoint: null\nextra: null\n")
+                                          "checkpoint: null\n")
     proc = ood_bench("run", "--policy", "raising", "--suite", "single", "--limit", "2", "--max-steps", "4",
                      "--executor", "ray", "--ray-address", ray_address, "--results-dir", tmp_path, "--quiet",
                      "--video", env={"OOD_BENCH_POLICY_DIR": str(policies)})
@@ -132,3 +132,17 @@ def test_ray_options_without_the_ray_executor_are_bad_input(tmp_path):
     line = one_line_error(ood_bench(*run_cmd(tmp_path, "--executor", "ray", "--max-batch", "4")))
     assert "--max-batch: only with --serve-policy" in line
     assert not any(tmp_path.iterdir())  # refused before anything ran
+
+
+def test_a_policy_that_breaks_its_interface_stops_a_ray_run_with_one_line(tmp_path, ray_address):
+    """A SimplerEnv-style class returning an action dict without world_vector, in a Ray actor: the run stops as it
+    does with --workers (one line, exit 2), and its episode gets no record."""
+    sys.path.insert(0, str(TESTS / "policies"))
+    from byo_files import BROKEN, write
+
+    broken = write(tmp_path / "lab", BROKEN, "broken.py")
+    proc = ood_bench("run", "--policy", f"{broken}:NoWorldVector", "--suite", "ood", "--limit", "1", "--max-steps", "2",
+                     "--executor", "ray", "--ray-address", ray_address, "--workers", "1", "--results-dir",
+                     tmp_path / "results", "--quiet")
+    assert "without 'world_vector'" in one_line_error(proc)
+    assert not [p for p in (tmp_path / "results").glob("*/records.jsonl") if p.read_text().strip()]

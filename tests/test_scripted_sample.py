@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from ood_bench import suites
+from ood_bench.benchmark import suites
 from ood_bench.policies import make_policy
-from ood_bench.rollout import rollout
+from ood_bench.run.rollout import rollout
 
 pytestmark = pytest.mark.slow
 SAMPLE = ["vertical/012", "standing/056", "single/mustard_bottle/004", "distractor/tomato_soup_can/017",

@@ -6,8 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ood_bench import suites
-from ood_bench.sapien_handles import rigid_body
+from ood_bench.benchmark import suites
+from ood_bench.sim.handles import rigid_body
 
 pytestmark = pytest.mark.slow
 DROPS = json.loads((Path(__file__).resolve().parent / "data" / "simpler_drops.json").read_text())

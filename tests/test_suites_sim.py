@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from ood_bench import suites
+from ood_bench.benchmark import suites
 
 pytestmark = pytest.mark.slow
 MIN_TARGET_PIXELS = 150  # the smallest target (the pear at the far corner) covers ~600 pixels unoccluded
@@ -28,7 +28,7 @@ def test_every_ood_episode_settles_as_recorded_with_the_target_visible(env):
         pixels = env.target_pixel_count(obs)
         if pixels < MIN_TARGET_PIXELS:
             problems.append(f"{episode.id}: target covers only {pixels} pixels")
-        if episode.setting != "distractor":
+        if episode.suite != "distractor":
             continue
         recorded = layouts[episode.id]["settled"]
         for name, pose in env.settled_poses.items():

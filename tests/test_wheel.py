@@ -9,6 +9,8 @@ from pathlib import Path
 
 import pytest
 
+from ood_bench.benchmark import suites
+
 pytestmark = pytest.mark.slow
 REPO = Path(__file__).resolve().parents[1]
 
@@ -16,7 +18,7 @@ USE_AS_A_LIBRARY = """
 import gymnasium as gym
 import numpy as np
 import ood_bench
-from ood_bench import suites
+from ood_bench.benchmark import suites
 env = gym.make("ood_bench:OodBench-PickObject-v0")
 obs, info = env.reset(options={"episode": suites.find_episode("distractor/tomato_soup_can/017").spec})
 obs, reward, terminated, truncated, info = env.step(np.zeros(7))
@@ -58,7 +60,8 @@ def test_installed_wheel_from_another_project(installed, tmp_path):
     assert " ".join(rest[:-1]) == "pick tomato soup can"
 
     listing = run(cli + ["list"], project, env)
-    assert "distractor    108 episodes" in listing and "revla-ds-gradual" in listing
+    distractor = len(suites.episodes("distractor"))
+    assert f"distractor    {distractor} episodes" in listing and "revla-ds-gradual" in listing
 
     assert "ReVLA (DS gradual)" in run(cli + ["table", "--paper"], project, env)
 

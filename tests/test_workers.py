@@ -12,7 +12,7 @@ from proctools import running
 
 PARENT = textwrap.dedent("""
     import multiprocessing, os, sys, time
-    from ood_bench.workers import exit_with_parent
+    from ood_bench.run.executors import exit_with_parent
 
     def worker(watch, ready):
         if watch:

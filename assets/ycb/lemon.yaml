@@ -1,7 +1,5 @@
-# YCB object metadata (committed). The mesh comes from elpis-lab/YCB_Dataset (ycb/lemon/), fetched into the cache.
-name: lemon
-display_name: lemon
-source: {repo: elpis-lab/YCB_Dataset, path: ycb/lemon, license: CC BY 4.0 (ycbbenchmarks.com)}
-scale: 1.0
-mass_kg: 0.029          # from ycb/lemon.urdf <inertial><mass>; density = mass / collision volume
-collision: {tol_m: 0.002, tol_volume: 0.15}   # use the CoACD hulls only if they fit the visual mesh this well
+# The YCB lemon: elpis-lab/YCB_Dataset ycb/lemon (models CC BY 4.0, ycbbenchmarks.com)
+prompt: lemon
+kind: fruit
+mass_kg: 0.029  # ycb/lemon.urdf <inertial><mass>
+collision_fit: {tol_m: 0.002, tol_volume: 0.15}

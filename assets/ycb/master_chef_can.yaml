@@ -1,7 +1,5 @@
-# YCB object metadata (committed). The mesh comes from elpis-lab/YCB_Dataset (ycb/master_chef_can/), fetched into the cache.
-name: master_chef_can
-display_name: master chef can
-source: {repo: elpis-lab/YCB_Dataset, path: ycb/master_chef_can, license: CC BY 4.0 (ycbbenchmarks.com)}
-scale: 1.0
-mass_kg: 0.414          # from ycb/master_chef_can.urdf <inertial><mass>; density = mass / collision volume
-collision: {tol_m: 0.002, tol_volume: 0.15}   # use the CoACD hulls only if they fit the visual mesh this well
+# The YCB master chef can: elpis-lab/YCB_Dataset ycb/master_chef_can (models CC BY 4.0, ycbbenchmarks.com)
+prompt: master chef can
+kind: can
+mass_kg: 0.414  # ycb/master_chef_can.urdf <inertial><mass>
+collision_fit: {tol_m: 0.002, tol_volume: 0.15}

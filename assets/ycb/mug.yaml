@@ -1,7 +1,5 @@
-# YCB object metadata (committed). The mesh comes from elpis-lab/YCB_Dataset (ycb/mug/), fetched into the cache.
-name: mug
-display_name: mug
-source: {repo: elpis-lab/YCB_Dataset, path: ycb/mug, license: CC BY 4.0 (ycbbenchmarks.com)}
-scale: 1.0
-mass_kg: 0.118          # from ycb/mug.urdf <inertial><mass>; density = mass / collision volume
-collision: {tol_m: 0.002, tol_volume: 0.15}   # use the CoACD hulls only if they fit the visual mesh this well
+# The YCB mug: elpis-lab/YCB_Dataset ycb/mug (models CC BY 4.0, ycbbenchmarks.com)
+prompt: mug
+kind: mug
+mass_kg: 0.118  # ycb/mug.urdf <inertial><mass>
+collision_fit: {tol_m: 0.002, tol_volume: 0.15}

@@ -1,7 +1,5 @@
-# YCB object metadata (committed). The mesh comes from elpis-lab/YCB_Dataset (ycb/peach/), fetched into the cache.
-name: peach
-display_name: peach
-source: {repo: elpis-lab/YCB_Dataset, path: ycb/peach, license: CC BY 4.0 (ycbbenchmarks.com)}
-scale: 1.0
-mass_kg: 0.033          # from ycb/peach.urdf <inertial><mass>; density = mass / collision volume
-collision: {tol_m: 0.002, tol_volume: 0.15}   # use the CoACD hulls only if they fit the visual mesh this well
+# The YCB peach: elpis-lab/YCB_Dataset ycb/peach (models CC BY 4.0, ycbbenchmarks.com)
+prompt: peach
+kind: fruit
+mass_kg: 0.033  # ycb/peach.urdf <inertial><mass>
+collision_fit: {tol_m: 0.002, tol_volume: 0.15}

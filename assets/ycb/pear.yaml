@@ -1,7 +1,6 @@
-# YCB object metadata (committed). The mesh comes from elpis-lab/YCB_Dataset (ycb/pear/), fetched into the cache.
-name: pear
-display_name: pear
-source: {repo: elpis-lab/YCB_Dataset, path: ycb/pear, license: CC BY 4.0 (ycbbenchmarks.com)}
-scale: 1.0
-mass_kg: 0.049          # from ycb/pear.urdf <inertial><mass>; density = mass / collision volume
-collision: {tol_m: 0.002, tol_volume: 0.15}   # use the CoACD hulls only if they fit the visual mesh this well
+# The YCB pear: elpis-lab/YCB_Dataset ycb/pear (models CC BY 4.0, ycbbenchmarks.com)
+prompt: pear
+kind: fruit
+mass_kg: 0.049  # ycb/pear.urdf <inertial><mass>
+collision_fit: {tol_m: 0.002, tol_volume: 0.15}
+target: {table_ii_column: 1, label: pear}

@@ -1,7 +1,5 @@
-# YCB object metadata (committed). The mesh comes from elpis-lab/YCB_Dataset (ycb/potted_meat_can/), fetched into the cache.
-name: potted_meat_can
-display_name: potted meat can
-source: {repo: elpis-lab/YCB_Dataset, path: ycb/potted_meat_can, license: CC BY 4.0 (ycbbenchmarks.com)}
-scale: 1.0
-mass_kg: 0.37          # from ycb/potted_meat_can.urdf <inertial><mass>; density = mass / collision volume
-collision: {tol_m: 0.002, tol_volume: 0.15}   # use the CoACD hulls only if they fit the visual mesh this well
+# The YCB potted meat can: elpis-lab/YCB_Dataset ycb/potted_meat_can (models CC BY 4.0, ycbbenchmarks.com)
+prompt: potted meat can
+kind: can
+mass_kg: 0.37  # ycb/potted_meat_can.urdf <inertial><mass>
+collision_fit: {tol_m: 0.002, tol_volume: 0.15}

@@ -1,7 +1,5 @@
-# YCB object metadata (committed). The mesh comes from elpis-lab/YCB_Dataset (ycb/strawberry/), fetched into the cache.
-name: strawberry
-display_name: strawberry
-source: {repo: elpis-lab/YCB_Dataset, path: ycb/strawberry, license: CC BY 4.0 (ycbbenchmarks.com)}
-scale: 1.0
-mass_kg: 0.018          # from ycb/strawberry.urdf <inertial><mass>; density = mass / collision volume
-collision: {tol_m: 0.002, tol_volume: 0.15}   # use the CoACD hulls only if they fit the visual mesh this well
+# The YCB strawberry: elpis-lab/YCB_Dataset ycb/strawberry (models CC BY 4.0, ycbbenchmarks.com)
+prompt: strawberry
+kind: fruit
+mass_kg: 0.018  # ycb/strawberry.urdf <inertial><mass>
+collision_fit: {tol_m: 0.002, tol_volume: 0.15}

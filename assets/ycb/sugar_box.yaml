@@ -1,7 +1,5 @@
-# YCB object metadata (committed). The mesh comes from elpis-lab/YCB_Dataset (ycb/sugar_box/), fetched into the cache.
-name: sugar_box
-display_name: sugar box
-source: {repo: elpis-lab/YCB_Dataset, path: ycb/sugar_box, license: CC BY 4.0 (ycbbenchmarks.com)}
-scale: 1.0
-mass_kg: 0.514          # from ycb/sugar_box.urdf <inertial><mass>; density = mass / collision volume
-collision: {tol_m: 0.002, tol_volume: 0.15}   # use the CoACD hulls only if they fit the visual mesh this well
+# The YCB sugar box: elpis-lab/YCB_Dataset ycb/sugar_box (models CC BY 4.0, ycbbenchmarks.com)
+prompt: sugar box
+kind: box
+mass_kg: 0.514  # ycb/sugar_box.urdf <inertial><mass>
+collision_fit: {tol_m: 0.002, tol_volume: 0.15}

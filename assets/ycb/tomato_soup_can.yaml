@@ -1,7 +1,6 @@
-# YCB object metadata (committed). The mesh comes from elpis-lab/YCB_Dataset (ycb/tomato_soup_can/), fetched into the cache.
-name: tomato_soup_can
-display_name: tomato soup can
-source: {repo: elpis-lab/YCB_Dataset, path: ycb/tomato_soup_can, license: CC BY 4.0 (ycbbenchmarks.com)}
-scale: 1.0
-mass_kg: 0.349          # from ycb/tomato_soup_can.urdf <inertial><mass>; density = mass / collision volume
-collision: {tol_m: 0.002, tol_volume: 0.15}   # use the CoACD hulls only if they fit the visual mesh this well
+# The YCB tomato soup can: elpis-lab/YCB_Dataset ycb/tomato_soup_can (models CC BY 4.0, ycbbenchmarks.com)
+prompt: tomato soup can
+kind: can
+mass_kg: 0.349  # ycb/tomato_soup_can.urdf <inertial><mass>
+collision_fit: {tol_m: 0.002, tol_volume: 0.15}
+target: {table_ii_column: 3, label: tomato}

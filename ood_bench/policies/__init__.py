@@ -5,14 +5,7 @@ transformers, jax and octo, tensorflow), OpenCV/Pillow and the remote client's w
 msgpack are imported when a policy that needs them is built.
 """
 
-from .base import (
-    Policy,
-    PolicyConnectionError,
-    PolicyError,
-    PolicyTimeout,
-    PolicyUnavailable,
-    UnknownPolicy,
-)
+from .base import Policy, PolicyConnectionError, PolicyError, PolicyTimeout, PolicyUnavailable, UnknownPolicy
 from .registry import list_policies, load_policy_config, make_policy, policy_dir
 
 __all__ = [

@@ -20,7 +20,7 @@ The observation the runner passes is a dict:
 A policy that reads no image says so (``needs_image = False``, the scripted oracle): its episodes then run
 physics only and its observations have no ``"rgb"``.
 
-This module imports numpy only (and ``ood_bench.errors`` and ``ood_bench.protocol``, plain data), so that
+This module imports numpy only (and ``ood_bench.benchmark.errors`` and ``ood_bench.benchmark.protocol``, plain data), so that
 ``import ood_bench.policies`` works in a policy-only environment.
 """
 
@@ -32,8 +32,8 @@ from typing import Any
 
 import numpy as np
 
-from .. import protocol
-from ..errors import OodBenchError
+from ..benchmark import protocol
+from ..benchmark.errors import OodBenchError
 
 ACTION_SHAPE = (7,)
 
@@ -59,6 +59,16 @@ class PolicyConnectionError(PolicyError):
 
 class PolicyTimeout(PolicyError):
     """A remote policy did not answer in time."""
+
+
+class PolicyContractError(PolicyError):
+    """The policy broke its interface: an action dict without ``world_vector``, an image of a shape it says it
+    cannot take, ``step`` returning something other than ``(raw_action, action)``.
+
+    Such a bug in the policy's code would repeat in every episode, so the runner does not record it as the
+    episode's failure (as it does when a model raises or returns NaN): the run stops with this one line, and the
+    episode it happened in gets no record.
+    """
 
 
 def one_line(text: object) -> str:
@@ -130,7 +140,7 @@ class Policy(abc.ABC):
             "adapter": config.get("adapter"),
             "class": f"{cls.__module__}:{cls.__qualname__}",
             "checkpoint": config.get("checkpoint"),
-            "protocol": protocol.for_policy(config).as_dict(),  # the whole protocol it runs under
+            "protocol": protocol.resolve(config.get("protocol")).as_dict(),  # the whole protocol it runs under
             "needs_image": bool(self.needs_image),
             "config": _jsonable(config),
         }

@@ -38,59 +38,6 @@ def assemble_action(world_vector: Sequence[float], rot_axangle: Sequence[float],
     return action
 
 
-# --- rotations -------------------------------------------------------------------------------
-
-
-def euler_xyz_to_quaternion(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """Quaternion (w, x, y, z) of the static/extrinsic x-y-z Euler angles.
-
-    This is transforms3d's ``'sxyz'`` convention (scipy's lower-case ``'xyz'``): rotate by ``roll``
-    about the fixed x axis, then ``pitch`` about fixed y, then ``yaw`` about fixed z, i.e.
-    R = Rz(yaw) @ Ry(pitch) @ Rx(roll), so q = qz * qy * qx.
-    """
-    cr, sr = math.cos(roll / 2.0), math.sin(roll / 2.0)
-    cp, sp = math.cos(pitch / 2.0), math.sin(pitch / 2.0)
-    cy, sy = math.cos(yaw / 2.0), math.sin(yaw / 2.0)
-    return np.array(
-        [
-            cr * cp * cy + sr * sp * sy,
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-        ]
-    )
-
-
-def quaternion_to_axis_angle(quaternion: Sequence[float]) -> np.ndarray:
-    """Rotation vector (axis * angle, angle in [0, pi]) of a unit quaternion (w, x, y, z).
-
-    Angle 0 gives the zero vector. At exactly pi the axis sign is ambiguous (both describe the
-    same rotation); the sign is fixed so that the axis' first non-zero component is positive.
-    """
-    w, x, y, z = (float(v) for v in quaternion)
-    norm = math.sqrt(w * w + x * x + y * y + z * z)
-    w, v = w / norm, np.array([x, y, z]) / norm
-    if w < 0.0:  # q and -q are the same rotation; take the one with angle <= pi
-        w, v = -w, -v
-    sin_half = float(np.linalg.norm(v))
-    if sin_half < 1e-12:
-        return 2.0 * v / w  # first-order limit of angle * v / |v|; exact zero at angle 0
-    if w < 1e-12:  # angle = pi
-        first = v[np.flatnonzero(np.abs(v) > 1e-12)[0]]
-        v = v if first > 0 else -v
-    angle = 2.0 * math.atan2(sin_half, w)
-    return v * (angle / sin_half)
-
-
-def euler_xyz_to_axis_angle(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """Rotation vector of the extrinsic x-y-z Euler angles.
-
-    Equals ``axis * angle`` from ``transforms3d.euler.euler2axangle(roll, pitch, yaw)``, which is
-    what the Octo and OpenVLA wrappers of SimplerEnv send to the env as ``rot_axangle``.
-    """
-    return quaternion_to_axis_angle(euler_xyz_to_quaternion(roll, pitch, yaw))
-
-
 def rt1_axis_angle(rotation_delta: Sequence[float], eps: float = 1e-6) -> np.ndarray:
     """RT-1's ``rotation_delta`` is already a rotation vector; SimplerEnv rebuilds it as axis*angle.
 

@@ -15,7 +15,7 @@ from typing import Any, TypeVar
 
 from .base import PolicyError
 
-COMMON_KEYS = frozenset({"name", "display_name", "adapter", "extra", "description", "protocol"})
+COMMON_KEYS = frozenset({"name", "display_name", "adapter", "description", "protocol"})
 
 S = TypeVar("S")
 

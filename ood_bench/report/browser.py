@@ -20,7 +20,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from ..errors import OodBenchError
+from ..benchmark.errors import OodBenchError
 
 CHROMIUM_ENV = "OOD_BENCH_CHROMIUM"
 CANDIDATES = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")

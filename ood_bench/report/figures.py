@@ -12,9 +12,9 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from .. import suites
+from ..benchmark import suites
 from ..results import Cell, Table
-from ..results.model import ood_cells, ood_settings
+from ..results.model import ood_cells, ood_suites
 
 PALETTE = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22",
            "#17becf"]  # matplotlib's tab10
@@ -59,10 +59,10 @@ def _column(table: Table, key: str) -> dict[str, Cell]:
 
 
 def ood_chart(table: Table) -> Chart:
-    """Table II as a figure: each (setting, target), each setting pooled, all OOD episodes."""
-    groups = [Group(f"{suites.target_label(c.target)}\n{_setting_label(c.setting)}", _column(table, c.key), c.setting)
+    """Table II as a figure: each (suite, target), each setting pooled, all OOD episodes."""
+    groups = [Group(f"{suites.target_label(c.target)}\n{_suite_label(c.suite)}", _column(table, c.key), c.suite)
               for c in ood_cells()]
-    groups += [Group(f"pooled\n{s.label}", _column(table, s.name), "pooled") for s in ood_settings()]
+    groups += [Group(f"pooled\n{s.label}", _column(table, s.name), "pooled") for s in ood_suites()]
     groups.append(Group("total\nOOD", _column(table, "total"), "pooled"))
     return Chart("ood_success", "OOD success rate per target and setting (Table II)", "success rate (lift)", groups,
                  "Success (= lift) per target in each setting, each setting pooled, and all OOD episodes. "
@@ -87,8 +87,8 @@ def indomain_ood_chart(indomain: Table, ood: Table) -> Chart:
                  "OOD = all OOD episodes. " + _bars_caption())
 
 
-def _setting_label(name: str) -> str:
-    return next(s.label for s in ood_settings() if s.name == name)
+def _suite_label(name: str) -> str:
+    return next(s.label for s in ood_suites() if s.name == name)
 
 
 def _bars_caption() -> str:

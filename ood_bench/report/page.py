@@ -22,18 +22,18 @@ from urllib.parse import quote
 
 import yaml
 
-from .. import suites
-from ..errors import UsageError
-from ..protocol import Protocol, ProtocolError
+from ..benchmark import suites
+from ..benchmark.errors import UsageError
+from ..benchmark.protocol import Protocol, ProtocolError
+from ..benchmark.records import OBS_MODE_LABELS
 from ..results import GRASP_METRICS, Reference, build_tables
 from ..results.paper import CITATION
-from ..rollout import OBS_MODE_LABELS
-from . import figures
+from . import figures, probe
 from .runs import OUTCOMES, ReportData, Run, collect
 
 GENERATOR = "ood-bench report"
 INDEX = "index.html"
-OWNED = ("figures", "media")  # folders of <out> that a new report replaces
+OWNED = ("figures", "media", "probe")  # folders of <out> that a new report replaces
 
 
 @dataclass
@@ -47,19 +47,21 @@ class Report:
 
 
 def build_report(results_root: Path, out: Path, policies: list[str] | None = None, compare_paper: bool = False,
-                 grasp_metric: str = "grasped") -> Report:
-    """Write the report of every record under ``results_root`` (of ``policies``) to ``out``."""
+                 grasp_metric: str = "grasped", probes=()) -> Report:
+    """Write the report of every record under ``results_root`` (of ``policies``) to ``out``, with the depth probe's
+    results of ``probes`` and of the probe folders under ``results_root``."""
     started = time.perf_counter()
     data = collect(Path(results_root), policies, grasp_metric)
     out = Path(out)
     try:
-        return _write(data, out, Path(results_root), compare_paper, grasp_metric, started)
+        return _write(data, out, Path(results_root), compare_paper, grasp_metric, started,
+                      probe.probe_folders(Path(results_root), probes))
     except OSError as err:  # a folder that cannot be written: bad input, not a bug
         raise UsageError(f"cannot write the report to {out}: {err.strerror or err}") from err
 
 
 def _write(data: ReportData, out: Path, results_root: Path, compare_paper: bool, grasp_metric: str,
-           started: float) -> Report:
+           started: float, probe_folders: list[Path]) -> Report:
     _prepare(out, results_root)
     ref = Reference.load(data.records)
     tables = build_tables(data.records, ("II", "III", "I"), grasp_metric, ref=ref)
@@ -84,7 +86,7 @@ def _write(data: ReportData, out: Path, results_root: Path, compare_paper: bool,
         has_video=any(e["video"] for e in episodes),
         episode_data=dict(episodes=[{k: e[k] for k in ("record", "run", "outcome", "frame", "video")}
                                     for e in episodes], outcomes=OUTCOMES, names=names),
-        css=_asset("report.css"), js=_asset("report.js"),
+        probes=probe.sections(probe_folders, out), css=_asset("report.css"), js=_asset("report.js"),
     )
     index = out / INDEX
     tmp = index.with_name(INDEX + ".tmp")
@@ -120,7 +122,7 @@ def _link_media(data: ReportData, out: Path) -> list[dict]:
                 _link(e[kind], target)
                 e[kind] = _url(target, out)
         record = e["record"]
-        e["filter"] = dict(policy=record["policy"], suite=record["setting"], target=record["target"],
+        e["filter"] = dict(policy=record["policy"], suite=record["suite"], target=record["target"],
                            texture=record.get("robot_texture") or "", outcome=e["outcome"])
         episodes.append(e)
     return episodes
@@ -142,9 +144,9 @@ def _filters(data: ReportData, names: dict[str, str]) -> list[dict]:
         values = set(records[column].astype(str)) if column in records else set()
         return [v for v in order if v in values] + sorted(values - set(order))
 
-    settings = [s.name for s in suites.settings()]
+    suite_names = [s.name for s in suites.definitions()]
     filters = [
-        dict(name="suite", label="suite", options=[(v, v) for v in present("setting", settings)]),
+        dict(name="suite", label="suite", options=[(v, v) for v in present("suite", suite_names)]),
         dict(name="target", label="target", options=[(v, v.replace("_", " ")) for v in present("target", suites.targets())]),
         dict(name="texture", label="robot texture",
              options=[(v, v) for v in present("robot_texture", suites.robot_textures())]),

@@ -1,6 +1,6 @@
 """What a report shows, read from the run folders: the records, each episode's outcome and media, each run.
 
-Records are read by ``ood_bench.records.load_records`` (one per policy and episode, the latest run's), and
+Records are read by ``ood_bench.benchmark.records.load_records`` (one per policy and episode, the latest run's), and
 each is found in its run folder by its ``run_id`` (the folder name, or the ``run_id`` in its run.json).
 """
 
@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from ..errors import UsageError
-from ..records import RunStore, frame_path, load_records, video_path
+from ..benchmark.errors import UsageError
+from ..benchmark.records import RunStore, frame_path, load_records, video_path
 from ..results import GRASP_METRICS, Reference
 
 # an episode's outcome, as the episode browser frames it: key -> label, in the order of its filter
@@ -63,7 +63,7 @@ class Run:
 
     @property
     def obs_modes(self) -> list[str]:
-        """What the env observed in the run's episodes (``rollout.IMAGE_OBS_MODE`` or ``STATE_OBS_MODE``)."""
+        """What the env observed in the run's episodes (``records.IMAGE_OBS_MODE`` or ``STATE_OBS_MODE``)."""
         if "obs_mode" not in self.records:
             return []
         return sorted({str(m) for m in self.records["obs_mode"].dropna()})

@@ -6,7 +6,7 @@
     tables   records -> Tables II, III, I and the paired views
     render   tables -> markdown, LaTeX or CSV
 
-Records are read by ``ood_bench.records`` (``load_records``).
+Records are read by ``ood_bench.benchmark.records`` (``load_records``).
 """
 
 from .model import Cell, Column, Row, Table, format_rate, ood_cells

@@ -1,7 +1,7 @@
 """The table model (cells, columns, rows, tables) and the layout of the paper's tables.
 
-The layout is derived from ``scenes/suites.yaml``: Table II has one column per (setting, target) of the
-suites marked ``table: II`` (key ``<setting>/<target>``, e.g. ``single/pear``), then one pooled column per
+The layout is derived from ``scenes/suites.yaml``: Table II has one column per (suite, target) of the
+suites marked ``table: II`` (key ``<suite>/<target>``, e.g. ``single/pear``), then one pooled column per
 setting and the total; Table I one column per suite marked ``table: I`` and their average. A target added
 to the YAML is a new column with no code change.
 """
@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from .. import suites
+from ..benchmark import suites
 from .stats import Z95, wilson_interval
 
 MISSING = "—"
@@ -114,34 +114,34 @@ class Table:
 class OodCell:
     """A per-object column of Table II."""
 
-    key: str  # <setting>/<target>
+    key: str  # <suite>/<target>
     label: str
-    setting: str
+    suite: str
     target: str
 
 
-def ood_settings() -> list[suites.Setting]:
-    return suites.settings("II")
+def ood_suites() -> list[suites.Suite]:
+    return suites.definitions("II")
 
 
-def indomain_settings() -> list[suites.Setting]:
-    return suites.settings("I")
+def indomain_suites() -> list[suites.Suite]:
+    return suites.definitions("I")
 
 
 def ood_cells() -> list[OodCell]:
     return [OodCell(f"{s.name}/{t}", f"{s.label} {suites.target_label(t)}", s.name, t)
-            for s in ood_settings() for t in s.targets]
+            for s in ood_suites() for t in s.targets]
 
 
 def ood_columns() -> list[Column]:
-    """Table II's value columns: per (setting, target), per setting, total."""
-    return ([Column(c.key, c.label) for c in ood_cells()] + [Column(s.name, s.label) for s in ood_settings()]
+    """Table II's value columns: per (suite, target), per setting, total."""
+    return ([Column(c.key, c.label) for c in ood_cells()] + [Column(s.name, s.label) for s in ood_suites()]
             + [Column("total", "total")])
 
 
 def indomain_columns() -> list[Column]:
     """Table I's value columns: per orientation, and their average."""
-    return [Column(s.name, s.label) for s in indomain_settings()] + [Column("average", "average")]
+    return [Column(s.name, s.label) for s in indomain_suites()] + [Column("average", "average")]
 
 
 PARTIAL_COLUMNS = [Column("lift", "lift"), Column("grasp", "grasp")]  # Table III

@@ -14,10 +14,10 @@ from functools import lru_cache
 
 import pandas as pd
 
-from .. import paths
-from ..errors import DataError
+from ..benchmark import paths
+from ..benchmark.errors import DataError
+from ..benchmark.records import recorded_display_names
 from ..policies.registry import display_name
-from ..records import recorded_display_names
 from .model import PARTIAL_COLUMNS, Cell, Column, Row, Table, indomain_columns, ood_columns
 
 PAPER_FILES = {

@@ -7,8 +7,8 @@ import math
 
 import pandas as pd
 
-from ..errors import UsageError
-from .model import Table, indomain_settings, ood_settings
+from ..benchmark.errors import UsageError
+from .model import Table, indomain_suites, ood_suites
 from .paper import Reference, published_tables
 from .tables import indomain_table, ood_table, paired_indomain_ood, paired_policies, partial_table, with_errors
 
@@ -49,8 +49,8 @@ def build_tables(
         return []
     builders = {"I": indomain_table, "II": ood_table, "III": lambda r, ref: partial_table(r, ref, grasp_metric)}
     out = [builders[t](df, ref) for t in tables]
-    ind = df[df["setting"].isin([s.name for s in indomain_settings()])]
-    ood = df[df["setting"].isin([s.name for s in ood_settings()])]
+    ind = df[df["suite"].isin([s.name for s in indomain_suites()])]
+    ood = df[df["suite"].isin([s.name for s in ood_suites()])]
     if set(ind["policy"]) & set(ood["policy"]) and "I" in tables and ({"II", "III"} & set(tables)):
         out.append(paired_indomain_ood(df, ref))
     if pair is not None:

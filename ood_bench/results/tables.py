@@ -13,10 +13,10 @@ import math
 
 import pandas as pd
 
-from .. import suites
-from ..errors import UsageError
-from ..records import BOOL_COLUMNS, clean_records
-from .model import Cell, Column, Row, Table, indomain_settings, ood_cells, ood_columns, ood_settings
+from ..benchmark import suites
+from ..benchmark.errors import UsageError
+from ..benchmark.records import BOOL_COLUMNS, clean_records
+from .model import Cell, Column, Row, Table, indomain_suites, ood_cells, ood_columns, ood_suites
 from .paper import Reference
 from .stats import difference_interval, mcnemar_exact, wilson_interval
 
@@ -48,15 +48,15 @@ def _error_note(df: pd.DataFrame) -> list[str]:
     return [f"{count} episode(s) ended with an error; they count as failures (errors column)."] if count else []
 
 
-def _in(df: pd.DataFrame, settings) -> pd.DataFrame:
-    return df[df["setting"].isin([s.name for s in settings])]
+def _in(df: pd.DataFrame, suites_in) -> pd.DataFrame:
+    return df[df["suite"].isin([s.name for s in suites_in])]
 
 
 def _average(frame: pd.DataFrame, paper: str | None = None) -> Cell:
     """SIMPLER's in-domain average: the mean of the orientation rates (— unless all of them ran).
     When the orientations have equal n the mean is the pooled rate, and the interval is its Wilson interval;
     otherwise no interval is given."""
-    parts = [frame[frame["setting"] == s.name] for s in indomain_settings()]
+    parts = [frame[frame["suite"] == s.name] for s in indomain_suites()]
     if any(len(p) == 0 for p in parts):
         return Cell(paper=paper)
     mean = sum(p["success"].mean() for p in parts) / len(parts)
@@ -71,7 +71,7 @@ def _off_grid(ref: Reference, policies: list[str]) -> str | None:
     """Published Table II per-object values that are not a multiple of 1/n for the cell's n episodes."""
     found, sizes = [], set()
     for cell in ood_cells():
-        n = suites.episodes_per_target(cell.setting)
+        n = suites.episodes_per_target(cell.suite)
         grid = {f"{k / n:.3f}" for k in range(n + 1)}
         for p in policies:
             row = ref.paper_row("II", p)
@@ -88,20 +88,20 @@ def _off_grid(ref: Reference, policies: list[str]) -> str | None:
 def ood_table(records: pd.DataFrame, ref: Reference | None = None) -> Table:
     """Table II: OOD success rate per object and setting, pooled per setting and in total."""
     ref = ref or Reference.load()
-    ood = _in(with_errors(records), ood_settings())
+    ood = _in(with_errors(records), ood_suites())
     policies = ref.order(ood["policy"])
     rows = []
     for policy in policies:
         g = ood[ood["policy"] == policy]
         paper = ref.paper_row("II", policy) or {}
-        cells = {c.key: _rate(g[(g["setting"] == c.setting) & (g["target"] == c.target)], paper=paper.get(c.key))
+        cells = {c.key: _rate(g[(g["suite"] == c.suite) & (g["target"] == c.target)], paper=paper.get(c.key))
                  for c in ood_cells()}
-        cells.update({s.name: _rate(g[g["setting"] == s.name], paper=paper.get(s.name)) for s in ood_settings()})
+        cells.update({s.name: _rate(g[g["suite"] == s.name], paper=paper.get(s.name)) for s in ood_suites()})
         cells["total"] = _rate(g, paper=paper.get("total"))
         cells["errors"] = _errors(g)
         rows.append(Row(policy, ref.name(policy), cells))
     off_grid = _off_grid(ref, policies)
-    pooled = " / ".join(s.label for s in ood_settings())
+    pooled = " / ".join(s.label for s in ood_suites())
     return Table(
         "II", "Table II. OOD success rate (success = lift)",
         f"Rate [95% Wilson interval] n=episodes. {pooled} pool the episodes of that setting, total pools "
@@ -116,7 +116,7 @@ def partial_table(records: pd.DataFrame, ref: Reference | None = None, grasp_met
     if grasp_metric not in GRASP_METRICS:
         raise UsageError(f"grasp_metric must be one of {', '.join(GRASP_METRICS)}, got {grasp_metric!r}")
     ref = ref or Reference.load()
-    ood = _in(with_errors(records), ood_settings())
+    ood = _in(with_errors(records), ood_suites())
     grasp_key = f"grasp_{grasp_metric}"
     columns = [Column("lift", "lift"), Column(grasp_key, "grasp"), Column("errors", "errors")]
     policies = ref.order(ood["policy"])
@@ -140,15 +140,15 @@ def partial_table(records: pd.DataFrame, ref: Reference | None = None, grasp_met
 def indomain_table(records: pd.DataFrame, ref: Reference | None = None) -> Table:
     """Table I: in-domain coke can per orientation, and SIMPLER's average over the orientations."""
     ref = ref or Reference.load()
-    ind = _in(with_errors(records), indomain_settings())
-    columns = [Column(s.name, s.label) for s in indomain_settings()]
+    ind = _in(with_errors(records), indomain_suites())
+    columns = [Column(s.name, s.label) for s in indomain_suites()]
     columns += [Column("average", "average"), Column("errors", "errors")]
     policies = ref.order(ind["policy"])
     rows = []
     for policy in policies:
         g = ind[ind["policy"] == policy]
         paper = ref.paper_row("I", policy) or {}
-        cells = {s.name: _rate(g[g["setting"] == s.name], paper=paper.get(s.name)) for s in indomain_settings()}
+        cells = {s.name: _rate(g[g["suite"] == s.name], paper=paper.get(s.name)) for s in indomain_suites()}
         cells["average"] = _average(g, paper.get("average"))
         cells["errors"] = _errors(g)
         rows.append(Row(policy, ref.name(policy), cells))
@@ -166,7 +166,7 @@ def paired_indomain_ood(records: pd.DataFrame, ref: Reference | None = None) -> 
     """Each policy with both kinds of records: in-domain (Table I average) vs OOD (Table II total)."""
     ref = ref or Reference.load()
     df = with_errors(records)
-    ind, ood = _in(df, indomain_settings()), _in(df, ood_settings())
+    ind, ood = _in(df, indomain_suites()), _in(df, ood_suites())
     policies = [p for p in ref.order(ind["policy"]) if p in set(ood["policy"])]
     columns = [Column("in_domain", "in-domain (Table I average)"), Column("ood", "OOD (Table II total)"),
                Column("diff", "OOD - in-domain")]
@@ -200,15 +200,15 @@ def paired_policies(records: pd.DataFrame, policy_a: str, policy_b: str, ref: Re
         raise UsageError("a paired comparison needs two different policies")
     ref = ref or Reference.load()
     df = with_errors(records)
-    a = df[df["policy"] == policy_a][["episode_id", "setting", "success"]]
+    a = df[df["policy"] == policy_a][["episode_id", "suite", "success"]]
     b = df[df["policy"] == policy_b][["episode_id", "success"]]
     pairs = a.merge(b, on="episode_id", suffixes=("_a", "_b"))
     name_a, name_b = ref.name(policy_a), ref.name(policy_b)
     columns = [Column("rate_a", name_a), Column("rate_b", name_b), Column("diff", f"{name_a} - {name_b}"),
                Column("a_only", f"{name_a} only"), Column("b_only", f"{name_b} only"),
                Column("p", "McNemar p")]
-    scopes = [("ood", "OOD", pairs["setting"].isin([s.name for s in ood_settings()])),
-              ("in_domain", "in-domain", pairs["setting"].isin([s.name for s in indomain_settings()]))]
+    scopes = [("ood", "OOD", pairs["suite"].isin([s.name for s in ood_suites()])),
+              ("in_domain", "in-domain", pairs["suite"].isin([s.name for s in indomain_suites()]))]
     scopes = [s for s in scopes if s[2].any()]
     if len(scopes) > 1:
         scopes.append(("all", "all", pd.Series(True, index=pairs.index)))

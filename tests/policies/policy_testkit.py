@@ -105,7 +105,7 @@ def observation(red: int, step: int, instruction: str = "pick coke can") -> dict
 def running_server(policy, port=0, **options):
     """``policy`` served by a ``PolicyServer`` on 127.0.0.1 in a thread (``options``: token, max_batch, ...),
     shut down after the block."""
-    from ood_bench.policies.server import PolicyServer
+    from ood_bench.policies.serving.server import PolicyServer
 
     server = PolicyServer(policy, "127.0.0.1", port, **options)
     thread = threading.Thread(target=server.serve_forever, daemon=True)
@@ -122,7 +122,7 @@ def concurrent_episodes(uri, instructions, token=None, steps=5, make_observation
     """One client per instruction, each running an episode of ``steps`` acts, all clients stepping together
     (a barrier before each act); returns ({client: actions (steps, 7)}, {client: first error})."""
     from ood_bench.policies import PolicyError
-    from ood_bench.policies.client import RemotePolicy
+    from ood_bench.policies.serving.client import RemotePolicy
 
     make_observation = make_observation or (lambda i, step, text: observation(40 * i + 10 * step, step, text))
     barrier = threading.Barrier(len(instructions))

@@ -4,16 +4,10 @@ import json
 
 import numpy as np
 import pytest
-
-from ood_bench.policies import (
-    PolicyConnectionError,
-    PolicyError,
-    PolicyTimeout,
-    PolicyUnavailable,
-    UnknownPolicy,
-)
-from ood_bench.policies.base import observation_rgb
 from policy_testkit import CountingPolicy, observation
+
+from ood_bench.policies import PolicyConnectionError, PolicyError, PolicyTimeout, PolicyUnavailable, UnknownPolicy
+from ood_bench.policies.base import observation_rgb
 
 
 def test_error_hierarchy():
@@ -69,7 +63,7 @@ def test_observation_rgb_is_checked():
 
 def test_a_policy_says_whether_it_reads_the_image():
     from ood_bench.policies import make_policy
-    from ood_bench.rollout import IMAGE_OBS_MODE, STATE_OBS_MODE, obs_mode_for
+    from ood_bench.run.rollout import IMAGE_OBS_MODE, STATE_OBS_MODE, obs_mode_for
 
     scripted = make_policy("scripted")
     assert scripted.needs_image is False and scripted.describe()["needs_image"] is False

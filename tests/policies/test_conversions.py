@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from ood_bench.benchmark.rotations import euler_xyz_to_axis_angle
 from ood_bench.policies import conversions as c
 
 # --- rotations -------------------------------------------------------------------------------
@@ -23,19 +24,19 @@ from ood_bench.policies import conversions as c
     ],
 )
 def test_euler_to_axis_angle_single_axis(euler, rotvec):
-    np.testing.assert_allclose(c.euler_xyz_to_axis_angle(*euler), rotvec, atol=1e-12)
+    np.testing.assert_allclose(euler_xyz_to_axis_angle(*euler), rotvec, atol=1e-12)
 
 
 def test_euler_to_axis_angle_composition_is_extrinsic_xyz():
     # Rx(90) then Rz(90) about fixed axes maps x->y, y->z, z->x: 120 degrees about (1,1,1)/sqrt(3)
-    rotvec = c.euler_xyz_to_axis_angle(math.pi / 2, 0.0, math.pi / 2)
+    rotvec = euler_xyz_to_axis_angle(math.pi / 2, 0.0, math.pi / 2)
     np.testing.assert_allclose(rotvec, np.full(3, (2 * math.pi / 3) / math.sqrt(3)), atol=1e-12)
     # the intrinsic order would give 120 degrees about (1,-1,1)/sqrt(3) instead, so this pins the order
 
 
 def test_euler_to_axis_angle_pi_about_z_from_two_flips():
     # Ry(pi) @ Rx(pi) = Rz(pi)
-    np.testing.assert_allclose(c.euler_xyz_to_axis_angle(math.pi, math.pi, 0.0), (0.0, 0.0, math.pi), atol=1e-9)
+    np.testing.assert_allclose(euler_xyz_to_axis_angle(math.pi, math.pi, 0.0), (0.0, 0.0, math.pi), atol=1e-9)
 
 
 def _rotation_matrix(rotvec):
@@ -60,7 +61,7 @@ def _euler_matrix(roll, pitch, yaw):
 def test_euler_to_axis_angle_matches_matrices_on_random_angles():
     rng = np.random.default_rng(0)
     for roll, pitch, yaw in rng.uniform(-math.pi, math.pi, size=(200, 3)):
-        rotvec = c.euler_xyz_to_axis_angle(roll, pitch, yaw)
+        rotvec = euler_xyz_to_axis_angle(roll, pitch, yaw)
         assert np.linalg.norm(rotvec) <= math.pi + 1e-12
         np.testing.assert_allclose(_rotation_matrix(rotvec), _euler_matrix(roll, pitch, yaw), atol=1e-9)
 
@@ -70,7 +71,7 @@ def test_euler_to_axis_angle_matches_transforms3d():
     rng = np.random.default_rng(1)
     for roll, pitch, yaw in rng.uniform(-0.5, 0.5, size=(100, 3)):  # policy deltas are small
         axis, angle = euler.euler2axangle(roll, pitch, yaw)
-        np.testing.assert_allclose(c.euler_xyz_to_axis_angle(roll, pitch, yaw), axis * angle, atol=1e-9)
+        np.testing.assert_allclose(euler_xyz_to_axis_angle(roll, pitch, yaw), axis * angle, atol=1e-9)
 
 
 def test_rt1_rotation_is_used_as_rotation_vector():

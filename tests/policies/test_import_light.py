@@ -20,5 +20,5 @@ def test_import_policies_is_light():
 
 
 def test_adapter_modules_import_frameworks_lazily():
-    modules = ("openvla", "octo", "rt1x", "client", "server", "conversions")
+    modules = ("adapters.openvla", "adapters.octo", "adapters.rt1x", "serving.client", "serving.server", "conversions")
     assert _imported_after("; ".join(f"import ood_bench.policies.{m}" for m in modules)) == []

@@ -14,9 +14,11 @@ import pytest
 jax = pytest.importorskip("jax", reason="the Octo adapter needs jax")
 
 import octo_standin  # noqa: E402
+
+from ood_bench.benchmark.rotations import euler_xyz_to_axis_angle  # noqa: E402
 from ood_bench.policies import PolicyError, PolicyUnavailable, make_policy  # noqa: E402
 from ood_bench.policies import conversions as c  # noqa: E402
-from ood_bench.policies.octo import OctoPolicy  # noqa: E402
+from ood_bench.policies.adapters.octo import OctoPolicy  # noqa: E402
 
 SHORT = {"sim_freq": 501, "control_freq": 3, "max_episode_steps": 3}  # 3-step episodes keep the PRNG tests short
 
@@ -62,7 +64,7 @@ def test_first_action_is_the_stand_ins_chunk_unnormalised(octo_1_0):
     noise = np.asarray(jax.random.normal(step_key, (4, 7)), dtype=np.float64)[0]
     normalized = np.array([1.0, 128 / 255 - 0.5, 64 / 255, 0.0, -0.1, 0.2, 0.0]) + 0.01 * noise
     raw = normalized * np.array([0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 1.0]) + np.array([0.01, -0.02, 0.03, 0, 0.05, -0.05, 0])
-    expected = np.concatenate([raw[:3], c.euler_xyz_to_axis_angle(*raw[3:6]), [0.0]])  # first step: gripper 0
+    expected = np.concatenate([raw[:3], euler_xyz_to_axis_angle(*raw[3:6]), [0.0]])  # first step: gripper 0
     np.testing.assert_allclose(action, expected, atol=1e-4)  # the stand-in's colour mean of the Lanczos frame
     record = policy.describe()
     assert record["protocol"]["sim_freq"] == 501 and record["rng"] == "simpler_process"

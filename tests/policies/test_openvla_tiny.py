@@ -16,10 +16,15 @@ import pytest
 transformers = pytest.importorskip("transformers", reason="the OpenVLA loading test needs transformers")
 torch = pytest.importorskip("torch")
 
-from ood_bench.policies import PolicyError, PolicyUnavailable, make_policy  # noqa: E402
-from ood_bench.policies import conversions  # noqa: E402
+from ood_bench.benchmark.rotations import euler_xyz_to_axis_angle  # noqa: E402
+from ood_bench.policies import (  # noqa: E402
+    PolicyError,
+    PolicyUnavailable,
+    conversions,  # noqa: E402
+    make_policy,
+)
+from ood_bench.policies.adapters.openvla import OpenVLAPolicy  # noqa: E402
 from ood_bench.policies.batching import act_together  # noqa: E402
-from ood_bench.policies.openvla import OpenVLAPolicy  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -73,7 +78,7 @@ def test_tiny_openvla_loads_and_acts_as_the_model_called_directly(tiny_checkpoin
         observation = _observation(step, step)
         actions.append(policy.act(observation))
         raw = _direct_raw(policy, observation["rgb"], "pick coke can")
-        expected.append(conversions.assemble_action(raw[:3], conversions.euler_xyz_to_axis_angle(*raw[3:6]),
+        expected.append(conversions.assemble_action(raw[:3], euler_xyz_to_axis_angle(*raw[3:6]),
                                                     gripper.step(raw[6])))
     actions = np.stack(actions)
     assert actions.dtype == np.float64 and actions.shape == (6, 7) and np.all(np.isfinite(actions))

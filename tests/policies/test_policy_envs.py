@@ -27,6 +27,7 @@ import numpy as np
 import pytest
 import yaml
 
+from ood_bench.benchmark.rotations import euler_xyz_to_axis_angle
 from ood_bench.policies import conversions, make_policy
 from ood_bench.policies.base import Policy
 from ood_bench.policies.registry import policy_dir
@@ -144,7 +145,7 @@ def _expected_actions(name: str, direct: dict) -> np.ndarray:
     """SimplerEnv's post-processing of the model's raw outputs, step by step."""
     if name == "openvla":
         gripper = conversions.StickyGripper(15)
-        return np.stack([conversions.assemble_action(raw[:3], conversions.euler_xyz_to_axis_angle(*raw[3:6]),
+        return np.stack([conversions.assemble_action(raw[:3], euler_xyz_to_axis_angle(*raw[3:6]),
                                                      gripper.step(raw[6])) for raw in direct["raw"]])
     return np.stack([
         conversions.assemble_action(world.reshape(3), conversions.rt1_axis_angle(rotation.reshape(3)),
@@ -156,9 +157,9 @@ def _expected_actions(name: str, direct: dict) -> np.ndarray:
 
 @pytest.mark.parametrize("name", ["openvla", "rt1"])
 def test_served_episode_matches_the_model_called_directly(name, tmp_path):
-    from ood_bench import suites
-    from ood_bench.rollout import make_env, rollout
-    from ood_bench.runner import policy_protocol
+    from ood_bench.benchmark import protocol as benchmark_protocol
+    from ood_bench.benchmark import suites
+    from ood_bench.run.rollout import make_env, rollout
 
     bin_dir = policy_env(name)
     settings = _tiny_model(name, bin_dir, tmp_path / "model")
@@ -195,7 +196,7 @@ def test_served_episode_matches_the_model_called_directly(name, tmp_path):
 
         # 2. the same episode again, recorded step by step through the served policy
         remote = make_policy(server.uri)
-        protocol = policy_protocol(remote.describe())
+        protocol = benchmark_protocol.resolve(remote.describe()["protocol"])
         env = make_env(protocol)
         recording = _Recording(remote)
         try:

@@ -3,10 +3,10 @@
 import pytest
 import yaml
 
-from ood_bench import paths, protocol
+from ood_bench.benchmark import paths, protocol
+from ood_bench.benchmark.protocol import Protocol, ProtocolError
 from ood_bench.policies import PolicyError, list_policies, load_policy_config, make_policy
 from ood_bench.policies.registry import POLICY_DIR_ENV
-from ood_bench.protocol import Protocol, ProtocolError
 
 
 def test_the_benchmark_protocol_is_simplers_and_stated_in_the_suites_file():
@@ -20,11 +20,11 @@ def test_every_policy_runs_simpler_envs_protocol_and_only_octo_states_a_deviatio
         config = load_policy_config(name)
         expected_sim_freq = 501 if name.startswith("octo") else 513  # SimplerEnv's scripts
         assert config["protocol"] == {"sim_freq": expected_sim_freq, "control_freq": 3, "max_episode_steps": 80}
-        assert protocol.for_policy(config) == Protocol(**config["protocol"])
+        assert protocol.resolve(config["protocol"]) == Protocol(**config["protocol"])
         stated = yaml.safe_load(paths.data_file("policies", f"{name}.yaml").read_text()).get("protocol")
         # the YAML states only what differs from the benchmark: nothing, or Octo's physics frequency
         assert stated == ({"sim_freq": 501} if name.startswith("octo") else None), name
-    assert protocol.for_policy(load_policy_config("octo-base")).substeps == 167
+    assert protocol.resolve(load_policy_config("octo-base")["protocol"]).substeps == 167
 
 
 def test_bad_protocols_fail_with_the_reason():
@@ -35,14 +35,15 @@ def test_bad_protocols_fail_with_the_reason():
     with pytest.raises(ProtocolError, match="unknown horizon; missing max_episode_steps"):
         Protocol.from_mapping({"sim_freq": 513, "control_freq": 3, "horizon": 80})
     with pytest.raises(ProtocolError, match="policy 'x' protocol: unknown horizon"):
-        protocol.for_policy({"name": "x", "protocol": {"horizon": 80}})
-    assert protocol.for_policy({"name": "x"}) == protocol.default()  # nothing stated: the benchmark's
+        protocol.resolve({"horizon": 80}, source="policy 'x' protocol")
+    assert protocol.resolve(None) == protocol.resolve() == protocol.default()  # nothing stated: the benchmark's
+    assert protocol.resolve({"sim_freq": 501}, {"max_episode_steps": 5}) == Protocol(501, 3, 5)  # in turn
 
 
 def test_a_config_with_a_bad_protocol_is_refused_on_load(tmp_path, monkeypatch):
     monkeypatch.setenv(POLICY_DIR_ENV, str(tmp_path))
     (tmp_path / "odd.yaml").write_text("name: odd\ndisplay_name: Odd\nadapter: scripted\ncheckpoint: null\n"
-                                       "extra: null\nprotocol: {control_freq: 4}\n")
+                                       "protocol: {control_freq: 4}\n")
     with pytest.raises(PolicyError, match="odd.yaml protocol: sim_freq 513 must be a multiple of control_freq 4"):
         load_policy_config("odd")
 
@@ -55,11 +56,15 @@ def test_a_protocol_override_replaces_only_the_values_it_states():
         make_policy("scripted", protocol=501)
 
 
-def test_the_runner_reads_the_protocol_and_max_steps_overrides_its_length():
-    from ood_bench.runner import policy_protocol
+def test_the_run_resolves_the_protocol_once_and_max_steps_reaches_the_policy():
+    from ood_bench.run.runner import RunConfig, resolve_policy, worker_spec
 
-    octo = load_policy_config("octo-base")
-    assert policy_protocol(octo) == Protocol(501, 3, 80)
-    assert policy_protocol(octo, max_steps=5) == Protocol(501, 3, 5)
-    with pytest.raises(PolicyError, match="states no protocol.*same ood-bench version"):
-        policy_protocol({"name": "remote://old-server:8765", "protocol": None})
+    octo = resolve_policy(RunConfig(policy="octo-base", suite="ood", episodes=[]))
+    assert octo.protocol == Protocol(501, 3, 80)
+    short = resolve_policy(RunConfig(policy="octo-base", suite="ood", episodes=[], max_steps=5))
+    assert short.protocol == Protocol(501, 3, 5)
+    assert short.config["protocol"] == short.protocol.as_dict()  # the policy is built with the run's horizon
+    config = RunConfig(policy="scripted", suite="ood", episodes=[], max_steps=20)
+    oracle = resolve_policy(config)
+    built = worker_spec(config, oracle, "state_dict").build_policy()  # what every worker of the run builds
+    assert built.episode_steps == 20 and oracle.protocol.max_episode_steps == 20  # the oracle plans for 20

@@ -55,7 +55,7 @@ def test_learned_configs_validate_against_their_adapter(name):
     config = load_policy_config(name)
     settings = settings_from_config(adapter_class(config["adapter"]).settings_class, config)
     assert settings.checkpoint == config["checkpoint"]
-    assert config["extra"] in ("openvla", "octo", "rt1")
+    assert adapter_class(config["adapter"]).extra in ("openvla", "octo", "rt1")  # its framework's pip extra
 
 
 def test_simpler_env_inference_facts_are_in_the_configs():
@@ -87,7 +87,7 @@ def test_unknown_name_lists_the_known_ones():
 
 
 def _write_config(folder, name, adapter, **extra):
-    lines = [f"name: {name}", f"display_name: {name}", f"adapter: {adapter}", "checkpoint: base-ckpt", "extra: null"]
+    lines = [f"name: {name}", f"display_name: {name}", f"adapter: {adapter}", "checkpoint: base-ckpt"]
     lines += [f"{k}: {v}" for k, v in extra.items()]
     (folder / f"{name}.yaml").write_text("\n".join(lines) + "\n")
 
@@ -119,7 +119,7 @@ def test_bad_configs_fail_loudly(tmp_path, monkeypatch):
     with pytest.raises(PolicyError, match="expected 'wrong-name'"):
         load_policy_config("wrong-name")
     (tmp_path / "partial.yaml").write_text("name: partial\nadapter: scripted\n")
-    with pytest.raises(PolicyError, match="missing display_name, checkpoint, extra"):
+    with pytest.raises(PolicyError, match="missing display_name, checkpoint$"):
         load_policy_config("partial")
     _write_config(tmp_path, "not-a-policy", "collections:OrderedDict")
     with pytest.raises(PolicyError, match="not a Policy subclass"):

@@ -10,12 +10,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from policy_testkit import CountingPolicy, observation, running_server
 
 from ood_bench.policies import PolicyConnectionError, PolicyError, PolicyTimeout, PolicyUnavailable, make_policy
-from ood_bench.policies import wire
 from ood_bench.policies.registry import POLICY_DIR_ENV
-from ood_bench.policies.client import RemotePolicy, parse_remote_uri
-from policy_testkit import CountingPolicy, observation, running_server
+from ood_bench.policies.serving import wire
+from ood_bench.policies.serving.client import RemotePolicy, parse_remote_uri
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parents[1]
@@ -122,7 +122,7 @@ def test_server_serves_a_policy_built_from_its_config(tmp_path, monkeypatch):
     monkeypatch.setenv(POLICY_DIR_ENV, str(tmp_path))
     (tmp_path / "counting.yaml").write_text(
         "name: counting\ndisplay_name: Counting\nadapter: policy_testkit:CountingPolicy\n"
-        "checkpoint: null\nextra: null\ngripper: 0.25\n"
+        "checkpoint: null\ngripper: 0.25\n"
         "protocol: {sim_freq: 501}\n"  # a deviation from the benchmark's protocol
     )
     with running_server(make_policy("counting", gripper=0.75)) as server:
@@ -193,7 +193,7 @@ def test_refused_connection_raises_connection_error():
 SERVER_SCRIPT = """
 import sys
 sys.path[:0] = [{repo!r}, {here!r}]
-from ood_bench.policies.server import serve
+from ood_bench.policies.serving.server import serve
 from policy_testkit import CountingPolicy
 serve(CountingPolicy({{"sleep_s": 30.0}}), "127.0.0.1", 0, on_ready=lambda s: print(s.port, flush=True))
 """

@@ -7,15 +7,16 @@ from contextlib import contextmanager
 
 import numpy as np
 import pytest
+from policy_testkit import CountingPolicy, running_server
 
-from ood_bench import records, runner, suites, workers
+from ood_bench.benchmark import records, suites
 from ood_bench.policies import PolicyError, make_policy
 from ood_bench.policies.registry import POLICY_DIR_ENV
 from ood_bench.results import render_tables
-from policy_testkit import CountingPolicy, running_server
+from ood_bench.run import executors, runner
 
 EPISODES = [suites.find_episode(e) for e in ("single/pear/004", "single/tomato_soup_can/004")]
-COUNTING = "adapter: policy_testkit:CountingPolicy\ncheckpoint: null\nextra: null\n"
+COUNTING = "adapter: policy_testkit:CountingPolicy\ncheckpoint: null\n"
 
 
 class _StandInEnv:
@@ -33,8 +34,8 @@ def _stand_in_rollout(env, policy, episode, max_steps=None, video=None, frame=No
 
 @pytest.fixture
 def no_simulator(monkeypatch):
-    monkeypatch.setattr(workers, "make_env", lambda protocol, obs_mode: _StandInEnv())
-    monkeypatch.setattr(workers, "rollout", _stand_in_rollout)
+    monkeypatch.setattr(executors, "make_env", lambda protocol, obs_mode: _StandInEnv())
+    monkeypatch.setattr(executors, "rollout", _stand_in_rollout)
     monkeypatch.setattr(runner, "preflight", lambda episodes: None)
 
 

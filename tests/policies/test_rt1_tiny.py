@@ -14,8 +14,9 @@ pytest.importorskip("tf_agents")
 pytest.importorskip("tensorflow_hub")
 
 import tiny_rt1  # noqa: E402
+
 from ood_bench.policies import PolicyUnavailable, make_policy  # noqa: E402
-from ood_bench.policies.rt1x import RT1XPolicy  # noqa: E402
+from ood_bench.policies.adapters.rt1x import RT1XPolicy  # noqa: E402
 
 
 @pytest.fixture(scope="module")

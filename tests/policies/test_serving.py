@@ -9,13 +9,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from policy_testkit import BatchingCountingPolicy, CountingPolicy, concurrent_episodes, observation, running_server
 from websockets.sync.client import connect
 
-from ood_bench.policies import PolicyConnectionError, PolicyError, wire
+from ood_bench.policies import PolicyConnectionError, PolicyError
 from ood_bench.policies.batching import Batcher
-from ood_bench.policies.client import TOKEN_ENV, RemotePolicy
-from ood_bench.policies.server import PolicyServer, is_loopback
-from policy_testkit import BatchingCountingPolicy, CountingPolicy, concurrent_episodes, observation, running_server
+from ood_bench.policies.serving import wire
+from ood_bench.policies.serving.client import TOKEN_ENV, RemotePolicy
+from ood_bench.policies.serving.server import PolicyServer, is_loopback
 
 TOKEN = "s3cret-token"
 HERE = Path(__file__).resolve().parent
@@ -80,7 +81,7 @@ def cli_server(tmp_path, adapter, *args, token_env=None):
     $OOD_BENCH_TOKEN = ``token_env``; yields (process, the line it printed when ready, its URI); stopped with
     Ctrl-C's signal afterwards."""
     (tmp_path / "toy.yaml").write_text(f"name: toy\ndisplay_name: Toy\nadapter: 'policy_testkit:{adapter}'\n"
-                                       "checkpoint: null\nextra: null\n")
+                                       "checkpoint: null\n")
     env = {k: v for k, v in os.environ.items() if k != TOKEN_ENV}
     env.update(OOD_BENCH_POLICY_DIR=str(tmp_path), PYTHONPATH=os.pathsep.join([str(HERE), env.get("PYTHONPATH", "")]))
     if token_env is not None:

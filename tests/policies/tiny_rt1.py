@@ -29,7 +29,8 @@ import numpy as np
 import tensorflow as tf
 from tf_agents.policies import policy_saver, tf_policy
 from tf_agents.specs import tensor_spec
-from tf_agents.trajectories import policy_step, time_step as ts
+from tf_agents.trajectories import policy_step
+from tf_agents.trajectories import time_step as ts
 
 EMBEDDING = 512
 WINDOW = 6
