@@ -73,7 +73,7 @@ def compare(ours: np.ndarray, simpler: np.ndarray, foreground: np.ndarray, episo
                            off_fraction=float((abs_diff.max(-1) > OFF_LEVELS).mean()))
 
 
-def _encode(rgba: np.ndarray) -> np.ndarray:
+def encode_rgba(rgba: np.ndarray) -> np.ndarray:
     """Lossless WebP (40% smaller than PNG here): exact wherever alpha is not 0."""
     import cv2
 
@@ -82,7 +82,7 @@ def _encode(rgba: np.ndarray) -> np.ndarray:
     return buf.reshape(-1)
 
 
-def _decode(buf: np.ndarray) -> np.ndarray:
+def decode_rgba(buf: np.ndarray) -> np.ndarray:
     import cv2
 
     return cv2.cvtColor(cv2.imdecode(buf, cv2.IMREAD_UNCHANGED), cv2.COLOR_BGRA2RGBA)
@@ -98,7 +98,7 @@ def compact(shared_reference: Path, out: Path = DEFAULT_REFERENCE) -> Path:
         for k, step in enumerate(meta["steps"]):
             alpha = np.where(seg[k] == SIMPLER_ARENA_ID, 0, 255).astype(np.uint8)[..., None]
             rgba = np.concatenate([np.where(alpha > 0, images[k], 0), alpha], axis=-1).astype(np.uint8)
-            arrays[f"{e['name']}/{step}"] = _encode(rgba)
+            arrays[f"{e['name']}/{step}"] = encode_rgba(rgba)
             arrays[f"{e['name']}/{step}/sha256"] = np.frombuffer(
                 hashlib.sha256(np.ascontiguousarray(images[k]).tobytes()).hexdigest().encode(), dtype=np.uint8)
         episodes.append({k: e[k] for k in ("name", "orientation", "urdf_version", "xy", "states")})
@@ -116,7 +116,7 @@ def load_reference(path: Path | str = DEFAULT_REFERENCE) -> list[ReferenceFrame]
         for k, step in enumerate(index["steps"]):
             out.append(ReferenceFrame(
                 episode=e["name"], orientation=e["orientation"], robot_texture=e["urdf_version"] or "none",
-                xy=tuple(e["xy"]), step=step, state=e["states"][k], foreground=_decode(data[f"{e['name']}/{step}"]),
+                xy=tuple(e["xy"]), step=step, state=e["states"][k], foreground=decode_rgba(data[f"{e['name']}/{step}"]),
                 sha256=data[f"{e['name']}/{step}/sha256"].tobytes().decode()))
     return out
 
