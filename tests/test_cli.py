@@ -62,6 +62,22 @@ def test_list_shows_suites_policies_and_envs():
         assert text in proc.stdout
 
 
+def test_a_listing_cut_short_by_its_reader_ends_quietly():
+    import os
+    import subprocess
+    import sys
+
+    from cliutil import TESTS
+
+    env = {**os.environ, "PYTHONPATH": f"{TESTS}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
+    cli = subprocess.Popen([sys.executable, "-m", "ood_bench.cli", "list", "episodes", "--suite", "all"],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+    cli.stdout.readline()
+    cli.stdout.close()  # as `| head -1` does
+    _, stderr = cli.communicate(timeout=120)
+    assert cli.returncode == 0 and stderr == b"", stderr.decode()
+
+
 @pytest.fixture
 def faulty_policy_dir(tmp_path):
     folder = tmp_path / "policies"

@@ -7,6 +7,7 @@ traceback instead. Anything else is a bug: exit status 1.
 
 from __future__ import annotations
 
+import os
 import sys
 
 from ..benchmark.errors import OodBenchError
@@ -29,6 +30,9 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
+    except BrokenPipeError:  # the reader stopped early (``ood-bench list ... | head``): nothing more to say
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # so the interpreter's final flush is quiet
+        return 0
     except KeyboardInterrupt:
         print("ood-bench: interrupted; recorded episodes are kept (rerun the same command to resume)", file=sys.stderr)
         return 130
