@@ -79,6 +79,33 @@ def plan_joint_path(start, target, start_vel, vlim, alim, jerklim, dt: float, n_
     return positions, velocities
 
 
+def _kinematic_key(articulation) -> tuple:
+    """Everything SAPIEN's pinocchio export reads of an articulation (links' inertials, joints' frames, types,
+    limits, the tree), as a hashable value."""
+    def pose(p):
+        return tuple(np.asarray(p.p).tolist() + np.asarray(p.q).tolist())
+
+    links = tuple((link.index, link.mass, tuple(np.asarray(link.inertia).tolist()), pose(link.cmass_local_pose))
+                  for link in articulation.links)
+    joints = tuple((j.child_link.index, None if j.parent_link is None else j.parent_link.index, j.type,
+                    pose(j.pose_in_parent), pose(j.pose_in_child), np.asarray(j.limit).tobytes())
+                   for j in articulation.joints)
+    return links, joints
+
+
+_PINOCCHIO_MODELS: dict = {}
+
+
+def pinocchio_model(articulation):
+    """SAPIEN's pinocchio model of ``articulation``, built once per process for each kinematic structure: every
+    reset builds a fresh robot of the same URDF, and exporting and parsing it again took a sixth of a reset. The
+    model keeps no state between IK calls (each starts from the qpos it is given)."""
+    key = _kinematic_key(articulation)
+    if key not in _PINOCCHIO_MODELS:
+        _PINOCCHIO_MODELS[key] = articulation.create_pinocchio_model()
+    return _PINOCCHIO_MODELS[key]
+
+
 # --------------------------------------------------------------------------------------------------
 # Joint-space trajectory follower shared by the arm and the gripper
 # --------------------------------------------------------------------------------------------------
@@ -119,12 +146,13 @@ class _PlannedJointController(BaseController):
 
     def reset(self):
         qpos = self.sensed_qpos
+        self._engine_targets = self._engine_velocity_targets = None  # what the drives were last given
         self._step = 0
         self._target_qpos = qpos.copy()
         self._last_drive_targets = qpos.copy()
         self._path = None
         self._path_vel = None
-        self._apply(qpos, np.zeros_like(qpos) if self.config.set_target_velocity else None)
+        self._apply(qpos, [0.0] * len(qpos) if self.config.set_target_velocity else None)
 
     def _apply(self, qpos, qvel=None, engine_qpos=None):
         """Drive targets for the next substep. The engine gets each position target clamped to its joint's
@@ -135,6 +163,11 @@ class _PlannedJointController(BaseController):
         self._last_drive_targets = np.asarray(qpos, dtype=np.float64)
         if engine_qpos is None:
             engine_qpos = self._clamped(self._last_drive_targets)
+        # once a plan has reached its end every later substep repeats its last targets: the drives already hold
+        # them, and setting a drive to the value it has changes nothing in the engine
+        if engine_qpos == self._engine_targets and qvel == self._engine_velocity_targets:
+            return
+        self._engine_targets, self._engine_velocity_targets = engine_qpos, qvel
         for i, joint in enumerate(self._px_joints):
             joint.set_drive_target(engine_qpos[i])
             if qvel is not None:
@@ -197,7 +230,7 @@ class EEDeltaPoseAlignPlannerController(_PlannedJointController):
 
     def __init__(self, config, articulation, control_freq, sim_freq=None, scene=None):
         super().__init__(config, articulation, control_freq, sim_freq=sim_freq, scene=scene)
-        self._pinocchio = self._px.create_pinocchio_model()
+        self._pinocchio = pinocchio_model(self._px)
         self._ee_link = sapien_object(articulation.links_map[config.ee_link])
         self._ee_index = self._px.get_links().index(self._ee_link)
         self._qmask = np.zeros(self._px.dof, dtype=bool)
@@ -266,9 +299,14 @@ class GripperDeltaTargetPlannerController(_PlannedJointController):
     def reset(self):
         super().reset()
         self._qpos_before_substep = None
+        self._substeps_left = self._sim_steps
 
     def before_simulation_step(self):
-        self._qpos_before_substep = self.sensed_qpos
+        # only the last substep's motion is read (finger_velocity, at the next action): the positions are read
+        # before that one, not before every substep
+        self._substeps_left -= 1
+        if self._substeps_left <= 0:
+            self._qpos_before_substep = self.sensed_qpos
         super().before_simulation_step()
 
     def finger_velocity(self) -> np.ndarray:
@@ -300,6 +338,7 @@ class GripperDeltaTargetPlannerController(_PlannedJointController):
         last = self._last_plan_end()
         pressing = last is not None and self.fingers_touch_object()
         self._plan(self.sensed_qpos, last[1] if pressing else self.finger_velocity())
+        self._substeps_left = self._sim_steps
 
 
 @dataclass

@@ -16,6 +16,8 @@ Reset options: ``{"episode": EpisodeSpec | dict}``, or partial overrides of the 
 
 from __future__ import annotations
 
+import gc
+
 import numpy as np
 import sapien
 import torch
@@ -41,6 +43,21 @@ from .metrics import PickProgress, is_grasped
 from .robot import CAMERA_SIZE, CAMERA_UID, CONTROL_MODE, FINGER_LINKS, GRIPPER_BODY_LINKS, PARKED_POSE, agent_uid
 
 PROTOCOL = protocol.default()  # the default sim and control frequency (scenes/suites.yaml)
+
+
+def _freeze_long_lived_objects() -> None:
+    """Move every object alive now (the imported modules: torch, SAPIEN, ManiSkill, ...) out of the garbage
+    collector's reach, once per process. ManiSkill runs a full ``gc.collect()`` on every reconfigure, and a fresh
+    scene per reset means one per episode: with the imports frozen it walks only what the env made since, the
+    episode's own objects, instead of every object of the process. Frozen objects stay alive, as imported
+    modules do anyway; nothing simulated depends on it."""
+    global _FROZEN
+    if not _FROZEN:
+        gc.freeze()
+        _FROZEN = True
+
+
+_FROZEN = False
 
 
 def _pose7(pose: sapien.Pose) -> np.ndarray:
@@ -135,6 +152,7 @@ class PickEnv(BaseEnv):
         if not torch.cuda.is_available():
             kwargs.setdefault("render_backend", "cpu")
         kwargs["robot_uids"] = agent_uid(self._episode.robot_texture)
+        _freeze_long_lived_objects()
         super().__init__(*args, **kwargs)
 
     # ------------------------------------------------------------------ configuration
