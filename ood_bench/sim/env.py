@@ -45,21 +45,6 @@ from .robot import CAMERA_SIZE, CAMERA_UID, CONTROL_MODE, FINGER_LINKS, GRIPPER_
 PROTOCOL = protocol.default()  # the default sim and control frequency (scenes/suites.yaml)
 
 
-def _freeze_long_lived_objects() -> None:
-    """Move every object alive now (the imported modules: torch, SAPIEN, ManiSkill, ...) out of the garbage
-    collector's reach, once per process. ManiSkill runs a full ``gc.collect()`` on every reconfigure, and a fresh
-    scene per reset means one per episode: with the imports frozen it walks only what the env made since, the
-    episode's own objects, instead of every object of the process. Frozen objects stay alive, as imported
-    modules do anyway; nothing simulated depends on it."""
-    global _FROZEN
-    if not _FROZEN:
-        gc.freeze()
-        _FROZEN = True
-
-
-_FROZEN = False
-
-
 def _pose7(pose: sapien.Pose) -> np.ndarray:
     return np.concatenate([pose.p, pose.q]).astype(np.float32)
 
@@ -129,6 +114,7 @@ class PickEnv(BaseEnv):
     metadata = {**BaseEnv.metadata, "render_fps": PROTOCOL.control_freq}
     SUPPORTED_OBS_MODES = ["rgb+segmentation", "state_dict", "none"]
     SUPPORTED_REWARD_MODES = ["sparse", "none"]
+    _gc_frozen = False  # the objects alive at the first env (torch, SAPIEN, ...) are frozen, once per process
 
     def __init__(self, *args, target: str = "coke_can", orientation: str = "", obj_init_xy=(-0.235, 0.20),
                  robot_texture: str = "none", distractors=(), episode=None, overlay: bool = True, **kwargs):
@@ -152,7 +138,9 @@ class PickEnv(BaseEnv):
         if not torch.cuda.is_available():
             kwargs.setdefault("render_backend", "cpu")
         kwargs["robot_uids"] = agent_uid(self._episode.robot_texture)
-        _freeze_long_lived_objects()
+        if not PickEnv._gc_frozen:  # ManiSkill's gc.collect() at every reset's reconfigure then skips the imports
+            gc.freeze()
+            PickEnv._gc_frozen = True
         super().__init__(*args, **kwargs)
 
     # ------------------------------------------------------------------ configuration
@@ -247,6 +235,7 @@ class PickEnv(BaseEnv):
         # each object's collision vertices in its own frame (its footprint in the privileged state)
         self._object_points = {a.name: footprints.collision_points(rigid_body(a))
                                for a in [self.target] + self.distractor_actors}
+        scene.ignore_fixed_pairs([self.table, self.ground], self.agent.fixed_links())
 
     def _initialize_episode(self, env_idx, options: dict):
         spec = self._episode

@@ -20,6 +20,7 @@ from mani_skill.utils.sapien_utils import set_articulation_render_material
 from ..benchmark import assets, suites
 from .controllers import EEDeltaPoseAlignPlannerConfig, GripperDeltaTargetPlannerConfig
 from .handles import sapien_object
+from .robot_urdf import simulated_urdf
 
 CONTROL_MODE = "arm_pd_ee_delta_pose_align_interpolate_by_planner_gripper_pd_joint_target_delta_pos_interpolate_by_planner"
 
@@ -112,7 +113,8 @@ class GoogleRobotStatic(BaseAgent):
     urdf_config = URDF_CONFIG
 
     def __init__(self, *args, **kwargs):
-        self.urdf_path = str(assets.raw_file(assets.SIMPLER_REPO, urdf_relative_path(self.texture)))
+        # SIMPLER's URDF without the 15 empty frames fixed to the base (robot_urdf.py)
+        self.urdf_path = str(simulated_urdf(assets.raw_file(assets.SIMPLER_REPO, urdf_relative_path(self.texture))))
         super().__init__(*args, **kwargs)
 
     @property
@@ -150,6 +152,16 @@ class GoogleRobotStatic(BaseAgent):
     def before_simulation_step(self):
         self.controller.before_simulation_step()
         self._px_robot.set_qf(self._px_robot.compute_passive_force(gravity=True, coriolis_and_centrifugal=True))
+
+    def fixed_links(self) -> list:
+        """The links that cannot move: the root (fixed to the world) and those fixed to it by fixed joints."""
+        fixed = [self.robot.root]
+        for link in self.robot.get_links():
+            joint = sapien_object(link).joint
+            if joint.type == "fixed" and joint.parent_link is not None and joint.parent_link.name in \
+                    {sapien_object(f).name for f in fixed}:
+                fixed.append(link)
+        return fixed
 
     # ---- state used by the env, the metrics and the scripted policy ----
     def base_pose(self) -> sapien.Pose:

@@ -51,6 +51,20 @@ def build_table_and_ground(scene):
     return table, ground
 
 
+# A bit of SAPIEN's "ignore group" (collision group 2): two shapes that both have it (and the same id group, 3)
+# never generate contacts. The static table and floor and the robot's links fixed to its fixed base get it: none of
+# them can move another, so their contacts (the wheels on the floor: 8 pairs every substep) are PhysX work whose
+# impulses are zero. Every other pair is untouched. ManiSkill's own robots use the low bits; this is the top one.
+FIXED_PAIRS_IGNORE_BIT = 31
+
+
+def ignore_fixed_pairs(static_actors, fixed_links) -> None:
+    """No contacts between any two of ``static_actors`` (ManiSkill actors) and ``fixed_links`` (ManiSkill links that
+    cannot move), set before the scene's first step."""
+    for item in list(static_actors) + list(fixed_links):
+        item.set_collision_group_bit(group=2, bit_idx=FIXED_PAIRS_IGNORE_BIT, bit=1)
+
+
 def add_lighting(scene):
     scene.set_ambient_light(AMBIENT_LIGHT)
     for direction, color in DIRECTIONAL_LIGHTS:
