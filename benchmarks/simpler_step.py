@@ -6,7 +6,8 @@ Runs in an environment with SimplerEnv's ManiSkill2_real2sim (SAPIEN 2) and its 
 and replays each episode's actions in SIMPLER's Google-robot pick-coke-can env (``GraspSingleOpenedCokeCanInScene-v0``,
 the static robot at (0.35, 0.20) facing -x, SIMPLER's planner controllers, the box table of its
 ``dummy_tabletop`` scene, ``obs_mode="state_dict"``: nothing rendered), timing every ``env.step``. Prints one
-JSON object: the seconds of every step, per episode.
+JSON object: per episode the seconds (wall and CPU) of every step and of a reset that settles the object again in the
+scene already built, as SimplerEnv's loop resets between episodes.
 """
 
 import json
@@ -36,18 +37,23 @@ def main():
     out = {"episodes": []}
     for episode in job["episodes"]:
         env, renderer = make_env(episode["orientation"], job["sim_freq"], job["control_freq"])
+        options = {"obj_init_options": {"init_xy": list(episode["xy"])},
+                   "robot_init_options": {"init_xy": [0.35, 0.20], "init_rot_quat": [0, 0, 0, 1]}}
         try:
-            env.reset(options={"obj_init_options": {"init_xy": list(episode["xy"])},
-                               "robot_init_options": {"init_xy": [0.35, 0.20], "init_rot_quat": [0, 0, 0, 1]}})
-            steps = []
+            env.reset(options=options)  # the first reset builds the scene (reconfigure)
+            start = time.perf_counter()
+            env.reset(options=options)  # as SimplerEnv's loop resets between episodes: same scene, settled again
+            reset_s = time.perf_counter() - start
+            steps, cpu = [], []
             for action in episode["actions"]:
-                start = time.perf_counter()
+                start, start_cpu = time.perf_counter(), time.process_time()
                 env.step(np.asarray(action, dtype=np.float64))
                 steps.append(time.perf_counter() - start)
+                cpu.append(time.process_time() - start_cpu)
         finally:
             env.close()
         out["episodes"].append({"orientation": episode["orientation"], "xy": episode["xy"], "step_s": steps,
-                                "renderer": renderer})
+                                "step_cpu_s": cpu, "reset_s": reset_s, "renderer": renderer})
     print(json.dumps(out))
 
 

@@ -35,7 +35,7 @@ def clean_run(tmp_path_factory):
     from runkit import run_cmd
 
     results = tmp_path_factory.mktemp("clean")
-    proc = ood_bench(*run_cmd(results, "--run-name", "clean"))
+    proc = ood_bench(*run_cmd(results, "--run-name", "clean", "--workers", "1"))
     assert proc.returncode == 0, proc.stderr
     return results / "clean"
 

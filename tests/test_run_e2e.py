@@ -53,7 +53,8 @@ def test_rendering_every_step_gives_the_same_records(tmp_path, clean_run):
 
 
 def test_killed_run_resumes_without_duplicates_or_losses(tmp_path, clean_run):
-    cmd = [sys.executable, "-m", "ood_bench.cli", *map(str, run_cmd(tmp_path, "--run-name", "killed"))]
+    # one worker, so that exactly one episode is recorded when it is killed
+    cmd = [sys.executable, "-m", "ood_bench.cli", *map(str, run_cmd(tmp_path, "--run-name", "killed", "--workers", "1"))]
     env = {**os.environ, "PYTHONPATH": str(TESTS)}
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     records = tmp_path / "killed" / "records.jsonl"
@@ -66,6 +67,10 @@ def test_killed_run_resumes_without_duplicates_or_losses(tmp_path, clean_run):
     resumed = ood_bench(*run_cmd(tmp_path, "--run-name", "killed"))
     assert resumed.returncode == 0, resumed.stderr
     assert "2 run now, 1 recorded before" in resumed.stdout
+    # resumed without --workers: one worker a core for the oracle, no more than the 2 episodes left
+    from ood_bench.run.runner import usable_cores
+
+    assert json.loads((tmp_path / "killed" / "run.json").read_text())["sessions"][-1]["workers"] == min(usable_cores(), 2)
     ids = [r["episode_id"] for r in records_of(tmp_path / "killed")]
     assert sorted(ids) == sorted(SLICE) and len(ids) == len(set(ids))
     assert outcomes(tmp_path / "killed") == outcomes(clean_run)

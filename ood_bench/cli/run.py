@@ -27,7 +27,8 @@ def add_parser(sub) -> None:
                                   "else its class name)")
     add_selection_arguments(p, "ood")
     p.add_argument("--workers", type=positive_int,
-                   help="parallel envs: processes here (default 1), or Ray actors (default: the cluster's CPUs)")
+                   help="parallel envs: processes here (default: one per core for a policy that reads no image or "
+                        "is served with remote://, else 1), or Ray actors (default: the cluster's CPUs)")
     p.add_argument("--video", action="store_true", help="write one mp4 per episode")
     p.add_argument("--render", action="store_true",
                    help="render the camera image at every step even if the policy reads none (the scripted oracle "

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import platform
 import re
 import time
@@ -50,7 +51,7 @@ class RunConfig:
     results_root: Path = field(default_factory=paths.results_root)
     run_name: str | None = None
     selection: dict = field(default_factory=dict)  # the filters that chose ``episodes`` (part of the run's identity)
-    workers: int | None = None  # parallel envs (processes, or Ray actors); None: 1, or the Ray cluster's CPUs
+    workers: int | None = None  # parallel envs (processes, or Ray actors); None: ``default_workers``, or Ray's CPUs
     executor: str = "process"  # "process" (this machine) or "ray" (``ray_options``)
     ray_options: Any = None  # ray_actors.RayOptions
     video: bool = False
@@ -187,8 +188,9 @@ def run(config: RunConfig, log=print) -> RunSummary:
     preflight(pending)
     spec = worker_spec(config, policy, obs_mode, folder)
     # workers are built before the progress bar, so that a bad setting fails cleanly
-    executor = _executor(config, spec, len(pending)) if pending else None
+    executor = _executor(config, spec, len(pending), policy) if pending else None
     bar = _progress(len(config.episodes), len(config.episodes) - len(pending), config.progress)
+    progress = dict(started=time.perf_counter(), remaining=len(pending))
     by_id = {e.id: e for e in pending}
     try:
         for episode_id, outcome in executor.results(pending) if executor is not None else ():
@@ -196,7 +198,8 @@ def run(config: RunConfig, log=print) -> RunSummary:
             tally["ran"] += 1
             tally["successes"] += outcome["success"]
             tally["errors"] += bool(outcome["error"])
-            _advance(bar, tally["successes"], log, by_id[episode_id], outcome)
+            progress["remaining"] -= 1
+            _advance(bar, tally, progress, by_id[episode_id], outcome)
     finally:
         try:
             if executor is not None:
@@ -249,14 +252,31 @@ class _Records:
                     control_freq=protocol.control_freq, max_steps=protocol.max_episode_steps, finished_at=_now())
 
 
-def _executor(config: RunConfig, spec: WorkerSpec, pending: int):
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity, else the machine's count)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def default_workers(cores: int, pending: int, light_policy: bool) -> int:
+    """Worker processes when ``--workers`` is not given: one env per core, no more than there are episodes, for a
+    policy that costs a worker nothing but its env (one that reads no image, the scripted oracle, or one served
+    elsewhere); one for a model built in process, which every worker would load again. No core is left for the
+    driver: it only writes records, and on 2 cores 2 workers finish the OOD suite sooner than 1 (performance.md)."""
+    return max(1, min(cores, pending)) if light_policy else 1
+
+
+def _executor(config: RunConfig, spec: WorkerSpec, pending: int, policy: RunPolicy):
     if config.executor == "ray":
         from .ray_actors import RayExecutor
 
         return RayExecutor(spec, config.ray_options, workers=config.workers, pending=pending)
     if config.executor != "process":
         raise RunError(f"unknown executor {config.executor!r}; known: process, ray")
-    workers = min(config.workers or 1, pending)
+    light = policy.address is not None or not policy.needs_image
+    workers = min(config.workers, pending) if config.workers else default_workers(usable_cores(), pending, light)
     return SerialExecutor(spec) if workers <= 1 else ProcessExecutor(spec, workers)
 
 
@@ -275,13 +295,34 @@ def _progress(total: int, initial: int, enabled: bool):
         return None
     from tqdm import tqdm
 
-    return tqdm(total=total, initial=initial, unit="episode", dynamic_ncols=True)
+    # the rate and the time left are this session's (progress_text), not tqdm's per-second ones
+    return tqdm(total=total, initial=initial, unit="episode", dynamic_ncols=True,
+                bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}{postfix}]")
 
 
-def _advance(bar, successes: int, log, episode: Episode, outcome: dict):
+def format_duration(seconds: float) -> str:
+    """``1:02:03``, ``4:05`` or ``0:07``."""
+    seconds = max(0, round(seconds))
+    hours, rest = divmod(seconds, 3600)
+    minutes, secs = divmod(rest, 60)
+    return f"{hours}:{minutes:02d}:{secs:02d}" if hours else f"{minutes}:{secs:02d}"
+
+
+def progress_text(successes: int, done: int, ran: int, elapsed_s: float, remaining: int) -> str:
+    """The progress bar's postfix: successes of the episodes done, this session's episodes per minute (``ran`` in
+    ``elapsed_s``, start-up included) and the time left at that rate for the ``remaining`` episodes."""
+    text = f"success {successes}/{done}"
+    if ran > 0 and elapsed_s > 0:
+        per_minute = 60.0 * ran / elapsed_s
+        text += f", {per_minute:.1f} episodes/min, {format_duration(60.0 * remaining / per_minute)} left"
+    return text
+
+
+def _advance(bar, tally: dict, progress: dict, episode: Episode, outcome: dict):
     if bar is None:
         return
     bar.update(1)
-    bar.set_postfix_str(f"success {successes}/{bar.n}")
+    bar.set_postfix_str(progress_text(tally["successes"], bar.n, tally["ran"], time.perf_counter() - progress["started"],
+                                      progress["remaining"]))
     if outcome["error"]:
         bar.write(f"{episode.id}: {outcome['error']}")
