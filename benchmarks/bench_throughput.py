@@ -1,20 +1,24 @@
-"""Episodes per minute of the scripted OOD suite: serial, --workers 2 and --executor ray, each with and without
-rendering, side by side in one run.
+"""Episodes per minute of the scripted OOD suite: serial, every core (the default), every core but one, and
+--executor ray, with and without rendering, side by side in one run; and how it scales.
 
-    .venv/bin/python benchmarks/bench_throughput.py [--episodes 8] [--configs serial workers2 ray]
+    .venv/bin/python benchmarks/bench_throughput.py [--episodes 8] [--configs serial default ray] [--physics-only]
+                                                    [--checkouts PATH ...] [--repeat N]
 
 (216 episodes each, ``--episodes 216``, measures the whole suite rather than extrapolating to it.)
 
 Every configuration runs `ood-bench run` (the command a user runs, start-up included) on the same slice of the
 OOD suite: ``--episodes`` ids spread evenly over its 216 (every target, setting and robot texture), physics
 only (the scripted oracle's default) and with ``--render`` (the image rendered and green-screened at every
-step, as before). From the records: the median seconds per episode (the first episode of every process also
-pays the renderer's warm-up, some seconds for the first frame, so the mean would overstate the rate of a
-short slice; use 8 episodes or more); the start-up (env build, Ray start, that warm-up) is the wall time less
-the episodes at that rate per parallel env. The whole suite's time is extrapolated as start-up + 216
-episodes at the measured rate, and the outcomes of the rendered and physics-only runs are compared episode by
-episode. Prints a markdown table and, last, one JSON object. ``ray`` is ``--executor ray``: a local Ray
-instance started by the run, one env actor per CPU of this machine (2 here).
+step). ``default`` gives no ``--workers`` (one worker a core), ``all-cores`` says so, ``cores-1`` leaves one core for the driver, ``ray``
+is ``--executor ray`` (a local Ray instance, one env actor per CPU). From the records: the median seconds per
+episode (the first episode of every process also pays the renderer's warm-up, so the mean would overstate the
+rate of a short slice; use 8 episodes or more); the start-up (env build, Ray start, that warm-up) is the wall time
+less the episodes at that rate per parallel env. The whole suite's time is extrapolated as start-up + 216
+episodes at the measured rate, and the outcomes of every run are compared episode by episode. ``--checkouts``
+runs each configuration once per ood-bench checkout given (its path first on ``PYTHONPATH``), one after the other,
+``--repeat`` times (A B A B), for a before/after ratio on a shared machine. The scaling table gives 1 and 2 workers
+as measured here and more as projected: one core each at the serial run's seconds per episode plus its start-up.
+Prints markdown tables and, last, one JSON object.
 """
 
 import argparse
@@ -28,10 +32,13 @@ import time
 from pathlib import Path
 
 SUITE_SIZE = 216
+CORES = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 CONFIGS = {  # name -> (parallel envs, extra arguments)
-    "serial": (1, []),
-    "workers2": (2, ["--workers", "2"]),
-    "ray": (2, ["--executor", "ray"]),
+    "serial": (1, ["--workers", "1"]),
+    "default": (CORES, []),  # no --workers (a checkout before issue 26 runs 1 worker then)
+    "all-cores": (CORES, ["--workers", str(CORES)]),
+    "cores-1": (max(1, CORES - 1), ["--workers", str(max(1, CORES - 1))]),
+    "ray": (CORES, ["--executor", "ray"]),
 }
 OUTCOME = ("success", "grasped", "consecutive_grasp", "lifted", "n_lift_significant", "steps", "error")
 
@@ -50,14 +57,17 @@ def load_average() -> str:
         return "n/a"
 
 
-def run(name: str, render: bool, ids: list[str], results: Path) -> dict:
+def run(name: str, render: bool, ids: list[str], results: Path, checkout: str | None = None) -> dict:
     parallel, extra = CONFIGS[name]
-    run_name = f"{name}{'_render' if render else ''}"
+    run_name = f"{name}{'_render' if render else ''}_{time.monotonic_ns()}"
+    env = dict(os.environ)
+    if checkout:
+        env["PYTHONPATH"] = os.pathsep.join([checkout, *filter(None, [env.get("PYTHONPATH")])])
     load_before = load_average()
     start = time.perf_counter()
     proc = subprocess.run([sys.executable, "-m", "ood_bench.cli", "run", "--episodes", *ids, "--results-dir",
                            str(results), "--run-name", run_name, "--quiet", *extra, *(["--render"] if render else [])],
-                          capture_output=True, text=True)
+                          capture_output=True, text=True, env=env)
     wall = time.perf_counter() - start
     if proc.returncode != 0:
         raise SystemExit(f"{run_name}: {proc.stderr[-2000:]}")
@@ -65,38 +75,79 @@ def run(name: str, render: bool, ids: list[str], results: Path) -> dict:
     per_episode = statistics.median(r["seconds"] for r in records)
     startup = max(0.0, wall - len(records) * per_episode / parallel)
     suite = startup + SUITE_SIZE * per_episode / parallel
-    return dict(config=name, render=render, obs_mode=records[0]["obs_mode"], episodes=len(records),
-                wall_s=round(wall, 1), seconds_per_episode=round(per_episode, 2), startup_s=round(startup, 1),
-                episodes_per_minute=round(60 * parallel / per_episode, 1),
+    return dict(config=name, checkout=checkout, render=render, obs_mode=records[0]["obs_mode"], parallel=parallel,
+                episodes=len(records), wall_s=round(wall, 1), seconds_per_episode=round(per_episode, 2),
+                startup_s=round(startup, 1), episodes_per_minute=round(60 * len(records) / wall, 1),
                 suite_minutes_extrapolated=round(suite / 60, 1), load_before=load_before, load_after=load_average(),
                 outcomes={r["episode_id"]: [r[k] for k in OUTCOME] for r in records})
+
+
+def scaling_rows(rows: list[dict], counts=(1, 2, 4, 8, 16, 32, 64)) -> list[dict]:
+    """Episodes per minute and the 216-episode suite's minutes by worker count: measured where a physics-only run
+    had that many envs, else projected from the serial run (one core per worker, its seconds per episode and
+    start-up)."""
+    physics = [r for r in rows if not r["render"]]
+    serial = [r for r in physics if r["parallel"] == 1]
+    if not serial:
+        return []
+    per_episode = statistics.median(r["seconds_per_episode"] for r in serial)
+    startup = statistics.median(r["startup_s"] for r in serial)
+    out = []
+    for n in counts:
+        measured = [r for r in physics if r["parallel"] == n and r["config"] != "ray"]
+        if measured:
+            wall = statistics.median(r["suite_minutes_extrapolated"] for r in measured)
+            out.append(dict(workers=n, how="measured", suite_minutes=wall, episodes_per_minute=round(SUITE_SIZE / wall, 1)))
+        else:
+            minutes = (startup + SUITE_SIZE * per_episode / n) / 60
+            out.append(dict(workers=n, how="projected", suite_minutes=round(minutes, 1),
+                            episodes_per_minute=round(SUITE_SIZE / minutes, 1)))
+    return out
+
+
+def print_tables(ids, rows, same):
+    print(f"{len(ids)} OOD episodes ({', '.join(ids)}), {CORES} usable cores; outcomes identical across every run: "
+          f"{same}\n")
+    print("| configuration | checkout | rendering | envs | wall (s) | s/episode | start-up (s) | episodes/min | "
+          "216 episodes (min, extrapolated) | load before / after |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['config']} | {r['checkout'] or '-'} | {'every step' if r['render'] else 'physics only'} | "
+              f"{r['parallel']} | {r['wall_s']} | {r['seconds_per_episode']} | {r['startup_s']} | "
+              f"{r['episodes_per_minute']} | {r['suite_minutes_extrapolated']} | {r['load_before']} / {r['load_after']} |")
+    for checkout in dict.fromkeys(r["checkout"] for r in rows):
+        table = scaling_rows([r for r in rows if r["checkout"] == checkout])
+        if table:
+            print(f"\nScaling, physics only ({checkout or 'this checkout'}):\n\n| workers | | 216 episodes (min) | "
+                  f"episodes/min |\n|---|---|---|---|")
+            for t in table:
+                print(f"| {t['workers']} | {t['how']} | {t['suite_minutes']} | {t['episodes_per_minute']} |")
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--episodes", type=int, default=8)
-    parser.add_argument("--configs", nargs="+", choices=list(CONFIGS), default=list(CONFIGS))
+    parser.add_argument("--configs", nargs="+", choices=list(CONFIGS), default=["serial", "default", "ray"])
+    parser.add_argument("--physics-only", action="store_true", help="no rendered runs")
+    parser.add_argument("--checkouts", nargs="+", default=[None], help="ood-bench checkouts to run (A B A B)")
+    parser.add_argument("--repeat", type=int, default=1)
     args = parser.parse_args()
     ids = slice_ids(args.episodes)
     rows = []
     with tempfile.TemporaryDirectory() as folder:
-        for name in args.configs:
-            for render in (False, True):
-                rows.append(run(name, render, ids, Path(folder)))
-                print(f"# {rows[-1]['config']} render={render}: {rows[-1]['wall_s']} s", file=sys.stderr, flush=True)
+        for _ in range(args.repeat):
+            for name in args.configs:
+                for render in (False,) if args.physics_only else (False, True):
+                    for checkout in args.checkouts:
+                        rows.append(run(name, render, ids, Path(folder), checkout))
+                        print(f"# {name} {checkout or ''} render={render}: {rows[-1]['wall_s']} s", file=sys.stderr,
+                              flush=True)
     same = all(row["outcomes"] == rows[0]["outcomes"] for row in rows)
-    print(f"{args.episodes} OOD episodes ({', '.join(ids)}), {os.cpu_count()} CPUs; outcomes identical across "
-          f"every configuration: {same}\n")
-    print("| configuration | rendering | wall (s) | s/episode | start-up (s) | episodes/min | 216 episodes (min, "
-          "extrapolated) | load before / after |")
-    print("|---|---|---|---|---|---|---|---|")
-    for r in rows:
-        print(f"| {r['config']} | {'every step' if r['render'] else 'physics only'} | {r['wall_s']} | "
-              f"{r['seconds_per_episode']} | {r['startup_s']} | {r['episodes_per_minute']} | "
-              f"{r['suite_minutes_extrapolated']} | {r['load_before']} / {r['load_after']} |")
+    print_tables(ids, rows, same)
     for r in rows:
         r.pop("outcomes")
-    print(json.dumps(dict(episodes=ids, outcomes_identical=same, runs=rows)))
+    print(json.dumps(dict(episodes=ids, outcomes_identical=same, runs=rows, scaling=scaling_rows(
+        [r for r in rows if r["checkout"] == args.checkouts[-1]]))))
 
 
 if __name__ == "__main__":
