@@ -64,19 +64,20 @@ RESET_PARTS = {
 }
 
 
-def time_reset_parts(env, episodes) -> dict:
-    """Reset to each episode, timing every part (``RESET_PARTS``, the settle on its own); median ms per part."""
+def time_reset_parts(env, episodes) -> tuple[dict, dict]:
+    """Reset to each episode, timing every part (``RESET_PARTS``, the settle on its own): the median ms per part,
+    wall and CPU."""
     from ood_bench.sim import settle
 
     times = {name: [] for name in [*RESET_PARTS, "settle", "total"]}
 
     def timed(name, fn):
         def call(*args, **kwargs):
-            start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), time.process_time()
             try:
                 return fn(*args, **kwargs)
             finally:
-                times[name].append(time.perf_counter() - start)
+                times[name].append((time.perf_counter() - start, time.process_time() - start_cpu))
         return call
 
     originals = {name: getattr(env, name) for name in RESET_PARTS}
@@ -91,7 +92,8 @@ def time_reset_parts(env, episodes) -> dict:
         settle.drop_and_settle = drop_and_settle
         for name in originals:
             delattr(env, name)
-    return {name: round(1000 * statistics.median(v), 1) for name, v in times.items() if v}
+    return tuple({name: round(1000 * statistics.median(t[i] for t in v), 1) for name, v in times.items() if v}
+                 for i in (0, 1))
 
 
 def mean_ms(values) -> float:
@@ -120,7 +122,7 @@ def simpler_steps(python: str, episodes, actions, protocol) -> dict:
         raise SystemExit(f"SIMPLER's env failed: {proc.stderr[-2000:]}")
     result = json.loads(proc.stdout.strip().splitlines()[-1])["episodes"]
     return dict(step_s=[s for e in result for s in e["step_s"]], step_cpu_s=[s for e in result for s in e["step_cpu_s"]],
-                reset_s=[e["reset_s"] for e in result], renderers=sorted({e["renderer"] for e in result}))
+                reset_s=[e["reset_s"] for e in result], reset_cpu_s=[e["reset_cpu_s"] for e in result], renderers=sorted({e["renderer"] for e in result}))
 
 
 def physics_only(benchmark, episodes, policy, rollout, make_env, obs_mode) -> dict:
@@ -128,10 +130,10 @@ def physics_only(benchmark, episodes, policy, rollout, make_env, obs_mode) -> di
     start = time.perf_counter()
     env = make_env(benchmark, obs_mode)
     build_s = time.perf_counter() - start
-    timed_reset_parts = time_reset_parts(env, episodes)
+    wall, cpu = time_reset_parts(env, episodes)
     runs = run_episodes(env, episodes, policy, rollout)
     env.close()
-    return dict(build_s=build_s, reset_parts_ms=timed_reset_parts, runs=runs)
+    return dict(build_s=build_s, reset_parts_ms=wall, reset_parts_cpu_ms=cpu, runs=runs)
 
 
 def rendered(benchmark, episodes, policy, rollout, make_env, obs_mode) -> dict:
@@ -166,7 +168,9 @@ def main():
         episodes=[e.id for e in episodes],
         build_env_physics_only_s=round(physics["build_s"], 2),
         reset_s=round(physics["reset_parts_ms"]["total"] / 1000, 3),
+        reset_cpu_s=round(physics["reset_parts_cpu_ms"]["total"] / 1000, 3),
         reset_parts_ms={RESET_PARTS.get(k, k): v for k, v in physics["reset_parts_ms"].items()},
+        reset_parts_cpu_ms={RESET_PARTS.get(k, k): v for k, v in physics["reset_parts_cpu_ms"].items()},
         control_step_physics_only_ms=mean_ms([s for _, seconds, _, _ in runs for s in seconds]),
         control_step_physics_only_cpu_ms=mean_ms([s for _, _, _, cpu in runs for s in cpu]),
         episode_physics_only_s=round(statistics.fmean(o["seconds"] for o, _, _, _ in runs), 2),
@@ -184,10 +188,12 @@ def main():
         simpler = simpler_steps(args.simpler_python, episodes, [a for _, _, a, _ in runs], benchmark)
         out.update(simpler_control_step_physics_only_ms=mean_ms(simpler["step_s"]),
                    simpler_control_step_physics_only_cpu_ms=mean_ms(simpler["step_cpu_s"]),
-                   simpler_reset_s=round(statistics.median(simpler["reset_s"]), 3), simpler_renderer=simpler["renderers"])
+                   simpler_reset_s=round(statistics.median(simpler["reset_s"]), 3),
+                   simpler_reset_cpu_s=round(statistics.median(simpler["reset_cpu_s"]), 3), simpler_renderer=simpler["renderers"])
         out.update(physics_only_vs_simpler=round(out["control_step_physics_only_ms"] / out["simpler_control_step_physics_only_ms"], 2),
                    physics_only_vs_simpler_cpu=round(out["control_step_physics_only_cpu_ms"] / out["simpler_control_step_physics_only_cpu_ms"], 2),
-                   reset_vs_simpler=round(out["reset_s"] / out["simpler_reset_s"], 2))
+                   reset_vs_simpler=round(out["reset_s"] / out["simpler_reset_s"], 2),
+                   reset_vs_simpler_cpu=round(out["reset_cpu_s"] / out["simpler_reset_cpu_s"], 2))
     out["load_after"] = [round(x, 2) for x in os.getloadavg()]
     print(json.dumps(out, indent=1))
 

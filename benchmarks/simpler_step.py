@@ -41,9 +41,9 @@ def main():
                    "robot_init_options": {"init_xy": [0.35, 0.20], "init_rot_quat": [0, 0, 0, 1]}}
         try:
             env.reset(options=options)  # the first reset builds the scene (reconfigure)
-            start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), time.process_time()
             env.reset(options=options)  # as SimplerEnv's loop resets between episodes: same scene, settled again
-            reset_s = time.perf_counter() - start
+            reset_s, reset_cpu_s = time.perf_counter() - start, time.process_time() - start_cpu
             steps, cpu = [], []
             for action in episode["actions"]:
                 start, start_cpu = time.perf_counter(), time.process_time()
@@ -53,7 +53,8 @@ def main():
         finally:
             env.close()
         out["episodes"].append({"orientation": episode["orientation"], "xy": episode["xy"], "step_s": steps,
-                                "step_cpu_s": cpu, "reset_s": reset_s, "renderer": renderer})
+                                "step_cpu_s": cpu, "reset_s": reset_s, "reset_cpu_s": reset_cpu_s,
+                                "renderer": renderer})
     print(json.dumps(out))
 
 

@@ -72,7 +72,8 @@ def main(args) -> int:
     items, selection = select_episodes(args)
     config = runner.RunConfig(
         policy=args.policy, suite=args.suite, episodes=items, results_root=Path(args.results_dir),
-        run_name=args.run_name, selection=selection, workers=args.workers, executor=args.executor,
+        run_name=args.run_name, selection=selection, executor=args.executor,
+        workers=args.workers or runner.AUTO_WORKERS,  # without --workers: one a core where that costs no model
         ray_options=_ray_options(args), video=args.video, render=args.render, overwrite=args.overwrite,
         checkpoint=args.checkpoint, policy_overrides=parse_overrides(args.set), max_steps=args.max_steps,
         progress=not args.quiet, policy_name=args.name,

@@ -51,7 +51,9 @@ class RunConfig:
     results_root: Path = field(default_factory=paths.results_root)
     run_name: str | None = None
     selection: dict = field(default_factory=dict)  # the filters that chose ``episodes`` (part of the run's identity)
-    workers: int | None = None  # parallel envs (processes, or Ray actors); None: ``default_workers``, or Ray's CPUs
+    # parallel envs (processes, or Ray actors); None: 1, or the Ray cluster's CPUs; AUTO_WORKERS (what `ood-bench run`
+    # gives without --workers): ``default_workers`` processes, or the Ray cluster's CPUs
+    workers: int | None = None
     executor: str = "process"  # "process" (this machine) or "ray" (``ray_options``)
     ray_options: Any = None  # ray_actors.RayOptions
     video: bool = False
@@ -252,6 +254,9 @@ class _Records:
                     control_freq=protocol.control_freq, max_steps=protocol.max_episode_steps, finished_at=_now())
 
 
+AUTO_WORKERS = 0
+
+
 def usable_cores() -> int:
     """The cores this process may run on (its CPU affinity, else the machine's count)."""
     try:
@@ -272,11 +277,14 @@ def _executor(config: RunConfig, spec: WorkerSpec, pending: int, policy: RunPoli
     if config.executor == "ray":
         from .ray_actors import RayExecutor
 
-        return RayExecutor(spec, config.ray_options, workers=config.workers, pending=pending)
+        return RayExecutor(spec, config.ray_options, workers=config.workers or None, pending=pending)
     if config.executor != "process":
         raise RunError(f"unknown executor {config.executor!r}; known: process, ray")
-    light = policy.address is not None or not policy.needs_image
-    workers = min(config.workers, pending) if config.workers else default_workers(usable_cores(), pending, light)
+    if config.workers == AUTO_WORKERS:
+        light = policy.address is not None or not policy.needs_image
+        workers = default_workers(usable_cores(), pending, light)
+    else:
+        workers = min(config.workers or 1, pending)
     return SerialExecutor(spec) if workers <= 1 else ProcessExecutor(spec, workers)
 
 
