@@ -121,8 +121,9 @@ def simpler_steps(python: str, episodes, actions, protocol) -> dict:
     if proc.returncode != 0:
         raise SystemExit(f"SIMPLER's env failed: {proc.stderr[-2000:]}")
     result = json.loads(proc.stdout.strip().splitlines()[-1])["episodes"]
-    return dict(step_s=[s for e in result for s in e["step_s"]], step_cpu_s=[s for e in result for s in e["step_cpu_s"]],
-                reset_s=[e["reset_s"] for e in result], reset_cpu_s=[e["reset_cpu_s"] for e in result], renderers=sorted({e["renderer"] for e in result}))
+    out = {key: [s for e in result for s in e[key]] for key in ("step_s", "step_cpu_s")}
+    out.update({key: [e[key] for e in result] for key in ("reset_s", "reset_cpu_s")})
+    return dict(out, renderers=sorted({e["renderer"] for e in result}))
 
 
 def physics_only(benchmark, episodes, policy, rollout, make_env, obs_mode) -> dict:
@@ -182,18 +183,22 @@ def main():
             build_env_rendered_s=round(shown["build_s"], 2),
             control_step_rendered_ms=mean_ms([s for _, seconds, _, _ in shown["runs"] for s in seconds]),
             episode_rendered_s=round(statistics.fmean(o["seconds"] for o, _, _, _ in shown["runs"]), 2),
-            outcomes_identical=[(o["success"], a) for o, _, a, _ in runs] == [(o["success"], a) for o, _, a, _ in shown["runs"]],
+            outcomes_identical=[(o["success"], a) for o, _, a, _ in runs]
+            == [(o["success"], a) for o, _, a, _ in shown["runs"]],
         )
     if args.simpler_python:
         simpler = simpler_steps(args.simpler_python, episodes, [a for _, _, a, _ in runs], benchmark)
         out.update(simpler_control_step_physics_only_ms=mean_ms(simpler["step_s"]),
                    simpler_control_step_physics_only_cpu_ms=mean_ms(simpler["step_cpu_s"]),
                    simpler_reset_s=round(statistics.median(simpler["reset_s"]), 3),
-                   simpler_reset_cpu_s=round(statistics.median(simpler["reset_cpu_s"]), 3), simpler_renderer=simpler["renderers"])
-        out.update(physics_only_vs_simpler=round(out["control_step_physics_only_ms"] / out["simpler_control_step_physics_only_ms"], 2),
-                   physics_only_vs_simpler_cpu=round(out["control_step_physics_only_cpu_ms"] / out["simpler_control_step_physics_only_cpu_ms"], 2),
-                   reset_vs_simpler=round(out["reset_s"] / out["simpler_reset_s"], 2),
-                   reset_vs_simpler_cpu=round(out["reset_cpu_s"] / out["simpler_reset_cpu_s"], 2))
+                   simpler_reset_cpu_s=round(statistics.median(simpler["reset_cpu_s"]), 3),
+                   simpler_renderer=simpler["renderers"])
+        ratios = dict(physics_only_vs_simpler=("control_step_physics_only_ms", "simpler_control_step_physics_only_ms"),
+                      physics_only_vs_simpler_cpu=("control_step_physics_only_cpu_ms",
+                                                   "simpler_control_step_physics_only_cpu_ms"),
+                      reset_vs_simpler=("reset_s", "simpler_reset_s"),
+                      reset_vs_simpler_cpu=("reset_cpu_s", "simpler_reset_cpu_s"))
+        out.update({name: round(out[ours] / out[theirs], 2) for name, (ours, theirs) in ratios.items()})
     out["load_after"] = [round(x, 2) for x in os.getloadavg()]
     print(json.dumps(out, indent=1))
 
