@@ -235,7 +235,7 @@ class PickEnv(BaseEnv):
         # each object's collision vertices in its own frame (its footprint in the privileged state)
         self._object_points = {a.name: footprints.collision_points(rigid_body(a))
                                for a in [self.target] + self.distractor_actors}
-        scene.ignore_contacts_within(self.agent.contact_free_groups([self.table, self.ground]))
+        scene.ignore_fixed_pairs([self.table, self.ground], self.agent.fixed_links())
 
     def _initialize_episode(self, env_idx, options: dict):
         spec = self._episode

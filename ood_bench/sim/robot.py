@@ -153,22 +153,15 @@ class GoogleRobotStatic(BaseAgent):
         self.controller.before_simulation_step()
         self._px_robot.set_qf(self._px_robot.compute_passive_force(gravity=True, coriolis_and_centrifugal=True))
 
-    def rigid_groups(self) -> list[list]:
-        """The robot's links grouped by the body they move as: each link with the links fixed to it (by fixed
-        joints) below it. The first group is the root's, fixed to the world (the base and its wheels)."""
-        groups: dict[str, list] = {}
-        for link in self.robot.get_links():  # parents come before their children
-            head = sapien_object(link)
-            while head.joint.type == "fixed" and head.joint.parent_link is not None:
-                head = head.joint.parent_link
-            groups.setdefault(head.name, []).append(link)
-        return list(groups.values())
-
-    def contact_free_groups(self, static_actors) -> list[list]:
-        """Groups of bodies that cannot move one another (``scene.ignore_contacts_within``): the static actors with
-        the links fixed to the fixed base, and each body of several links."""
-        base, *bodies = self.rigid_groups()
-        return [[*static_actors, *base]] + [body for body in bodies if len(body) > 1]
+    def fixed_links(self) -> list:
+        """The links that cannot move: the root (fixed to the world) and those fixed to it by fixed joints."""
+        fixed = [self.robot.root]
+        for link in self.robot.get_links():
+            joint = sapien_object(link).joint
+            if joint.type == "fixed" and joint.parent_link is not None and joint.parent_link.name in \
+                    {sapien_object(f).name for f in fixed}:
+                fixed.append(link)
+        return fixed
 
     # ---- state used by the env, the metrics and the scripted policy ----
     def base_pose(self) -> sapien.Pose:

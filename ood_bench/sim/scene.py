@@ -51,22 +51,18 @@ def build_table_and_ground(scene):
     return table, ground
 
 
-# Bits of SAPIEN's "ignore group" (collision group 2): two shapes that both have one (and the same id group, 3) never
-# generate contacts. Bodies that cannot move each other share one: the static table and floor with the robot's links
-# fixed to its fixed base (the wheels on the floor: 8 pairs every substep), and the links that move as one body (a
-# finger, its tip and its nail). Their contacts were PhysX work whose impulses are always zero; every other pair is
-# untouched. ManiSkill's own robots use the low bits; these are the top ones.
-IGNORE_BITS = (31, 30, 29, 28, 27, 26)
+# A bit of SAPIEN's "ignore group" (collision group 2): two shapes that both have it (and the same id group, 3)
+# never generate contacts. The static table and floor and the robot's links fixed to its fixed base get it: none of
+# them can move another, so their contacts (the wheels on the floor: 8 pairs every substep) are PhysX work whose
+# impulses are zero. Every other pair is untouched. ManiSkill's own robots use the low bits; this is the top one.
+FIXED_PAIRS_IGNORE_BIT = 31
 
 
-def ignore_contacts_within(groups) -> None:
-    """No contacts between any two members of each group (ManiSkill actors or links that cannot move each other),
-    set before the scene's first step: one ignore bit per group."""
-    if len(groups) > len(IGNORE_BITS):
-        raise ValueError(f"{len(groups)} groups of bodies, {len(IGNORE_BITS)} ignore bits")
-    for bit, group in zip(IGNORE_BITS, groups):
-        for item in group:
-            item.set_collision_group_bit(group=2, bit_idx=bit, bit=1)
+def ignore_fixed_pairs(static_actors, fixed_links) -> None:
+    """No contacts between any two of ``static_actors`` (ManiSkill actors) and ``fixed_links`` (ManiSkill links that
+    cannot move), set before the scene's first step."""
+    for item in list(static_actors) + list(fixed_links):
+        item.set_collision_group_bit(group=2, bit_idx=FIXED_PAIRS_IGNORE_BIT, bit=1)
 
 
 def add_lighting(scene):
