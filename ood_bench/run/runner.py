@@ -329,8 +329,9 @@ def progress_text(successes: int, done: int, ran: int, elapsed_s: float, remaini
 def _advance(bar, tally: dict, progress: dict, episode: Episode, outcome: dict):
     if bar is None:
         return
+    # the postfix first, so that the one redraw of update shows the count and the text together
+    bar.set_postfix_str(progress_text(tally["successes"], bar.n + 1, tally["ran"],
+                                      time.perf_counter() - progress["started"], progress["remaining"]), refresh=False)
     bar.update(1)
-    bar.set_postfix_str(progress_text(tally["successes"], bar.n, tally["ran"], time.perf_counter() - progress["started"],
-                                      progress["remaining"]))
     if outcome["error"]:
         bar.write(f"{episode.id}: {outcome['error']}")
