@@ -84,10 +84,11 @@ def run(name: str, render: bool, ids: list[str], results: Path, checkout: str | 
 
 def scaling_rows(rows: list[dict], counts=(1, 2, 4, 8, 16, 32, 64)) -> list[dict]:
     """Episodes per minute and the 216-episode suite's minutes by worker count: measured where a physics-only run
-    had that many envs, else projected from the serial run (one core per worker, its seconds per episode and
-    start-up)."""
+    had that many envs, else projected from the serial run (or one with a core per env): one core per worker, its
+    seconds per episode and start-up."""
     physics = [r for r in rows if not r["render"]]
-    serial = [r for r in physics if r["parallel"] == 1]
+    # the serial run's figures, else those of runs with one core per env
+    serial = [r for r in physics if r["parallel"] == 1] or [r for r in physics if r["parallel"] <= CORES]
     if not serial:
         return []
     per_episode = statistics.median(r["seconds_per_episode"] for r in serial)
