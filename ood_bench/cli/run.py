@@ -27,7 +27,8 @@ def add_parser(sub) -> None:
                                   "else its class name)")
     add_selection_arguments(p, "ood")
     p.add_argument("--workers", type=positive_int,
-                   help="parallel envs: processes here (default 1), or Ray actors (default: the cluster's CPUs)")
+                   help="parallel envs: processes here (default: one per core for a policy that reads no image or "
+                        "is served with remote://, else 1), or Ray actors (default: the cluster's CPUs)")
     p.add_argument("--video", action="store_true", help="write one mp4 per episode")
     p.add_argument("--render", action="store_true",
                    help="render the camera image at every step even if the policy reads none (the scripted oracle "
@@ -71,7 +72,8 @@ def main(args) -> int:
     items, selection = select_episodes(args)
     config = runner.RunConfig(
         policy=args.policy, suite=args.suite, episodes=items, results_root=Path(args.results_dir),
-        run_name=args.run_name, selection=selection, workers=args.workers, executor=args.executor,
+        run_name=args.run_name, selection=selection, executor=args.executor,
+        workers=args.workers or runner.AUTO_WORKERS,  # without --workers: one a core where that costs no model
         ray_options=_ray_options(args), video=args.video, render=args.render, overwrite=args.overwrite,
         checkpoint=args.checkpoint, policy_overrides=parse_overrides(args.set), max_steps=args.max_steps,
         progress=not args.quiet, policy_name=args.name,

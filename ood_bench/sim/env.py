@@ -16,6 +16,8 @@ Reset options: ``{"episode": EpisodeSpec | dict}``, or partial overrides of the 
 
 from __future__ import annotations
 
+import gc
+
 import numpy as np
 import sapien
 import torch
@@ -112,6 +114,7 @@ class PickEnv(BaseEnv):
     metadata = {**BaseEnv.metadata, "render_fps": PROTOCOL.control_freq}
     SUPPORTED_OBS_MODES = ["rgb+segmentation", "state_dict", "none"]
     SUPPORTED_REWARD_MODES = ["sparse", "none"]
+    _gc_frozen = False  # the objects alive at the first env (torch, SAPIEN, ...) are frozen, once per process
 
     def __init__(self, *args, target: str = "coke_can", orientation: str = "", obj_init_xy=(-0.235, 0.20),
                  robot_texture: str = "none", distractors=(), episode=None, overlay: bool = True, **kwargs):
@@ -135,6 +138,9 @@ class PickEnv(BaseEnv):
         if not torch.cuda.is_available():
             kwargs.setdefault("render_backend", "cpu")
         kwargs["robot_uids"] = agent_uid(self._episode.robot_texture)
+        if not PickEnv._gc_frozen:  # ManiSkill's gc.collect() at every reset's reconfigure then skips the imports
+            gc.freeze()
+            PickEnv._gc_frozen = True
         super().__init__(*args, **kwargs)
 
     # ------------------------------------------------------------------ configuration
@@ -229,6 +235,7 @@ class PickEnv(BaseEnv):
         # each object's collision vertices in its own frame (its footprint in the privileged state)
         self._object_points = {a.name: footprints.collision_points(rigid_body(a))
                                for a in [self.target] + self.distractor_actors}
+        scene.ignore_fixed_pairs([self.table, self.ground], self.agent.fixed_links())
 
     def _initialize_episode(self, env_idx, options: dict):
         spec = self._episode
