@@ -10,10 +10,11 @@ then Pearson r and MMRV over those rates with SIMPLER's env as the reference (``
 rows more than 2 of 25 apart (issue 22's acceptance).
 
     .venv/bin/python -m fidelity.closed_loop [--policies NAME ...] [--orientations ...] [--limit N]
-                                             [--reference FILE] [--json]
+                                             [--reference FILE] [--save FILE | --ours FILE] [--json]
 
 ``--limit N`` runs the first N grid positions of each (policy, orientation) only (the figures are then over
-those episodes).
+those episodes). The full run is 75 episodes per policy (about 5-15 s each on one core); ``--save FILE`` keeps our
+outcomes as they come and ``--ours FILE`` compares them later without running again.
 """
 
 from __future__ import annotations
@@ -133,6 +134,8 @@ def main(argv=None) -> int:
     parser.add_argument("--orientations", nargs="*", choices=ORIENTATIONS)
     parser.add_argument("--limit", type=int, default=None, help="the first N grid positions per (policy, orientation)")
     parser.add_argument("--reference", default=None, help="SIMPLER's outcomes (default tests/data/simpler_closed_loop.json)")
+    parser.add_argument("--save", type=Path, default=None, help="write our outcomes to FILE as they come")
+    parser.add_argument("--ours", type=Path, default=None, help="compare the outcomes --save wrote instead of running")
     parser.add_argument("--json", action="store_true", help="one JSON object: the summary and every episode")
     args = parser.parse_args(argv)
     try:
@@ -141,7 +144,7 @@ def main(argv=None) -> int:
         print(f"fidelity.closed_loop: cannot read SIMPLER's outcomes: {error}", file=sys.stderr)
         return 2
     started = time.perf_counter()
-    ours = run_here(reference)
+    ours = json.loads(args.ours.read_text())["episodes"] if args.ours else run_here(reference, save=args.save)
     s = agreement.summary(agreement.pair_episodes(ours, reference))
     seconds = round(time.perf_counter() - started, 1)
     if args.json:

@@ -12,6 +12,7 @@ import ast
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[1] / "ood_bench"
+FIDELITY = PACKAGE.parent / "fidelity"  # the investigation tools beside the package: held to the same function length
 MAX_LINES = 400
 MAX_FUNCTION_LINES = 60
 # layer -> the other layers it may import (a layer may always import its own modules)
@@ -55,11 +56,11 @@ def test_the_direction_test_catches_a_violation(tmp_path):
 
 def test_no_function_over_60_lines():
     long = {}
-    for path in PACKAGE.rglob("*.py"):
+    for path in [*PACKAGE.rglob("*.py"), *FIDELITY.rglob("*.py")]:
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
                 if (n := node.end_lineno - node.lineno + 1) > MAX_FUNCTION_LINES:
-                    long[f"{path.relative_to(PACKAGE)}:{node.lineno} {node.name}"] = n
+                    long[f"{path.relative_to(PACKAGE.parent)}:{node.lineno} {node.name}"] = n
     assert not long, long
 
 
