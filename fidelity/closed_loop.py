@@ -56,6 +56,10 @@ def _flag(value) -> bool:
     return bool(value.item() if hasattr(value, "item") else value)
 
 
+def _count(value) -> int:
+    return int(value.item() if hasattr(value, "item") else value)
+
+
 def episode(env, policy: GraspPolicy, orientation: str, xy) -> dict:
     from ood_bench.benchmark.episode import coke_can_episode
 
@@ -67,7 +71,7 @@ def episode(env, policy: GraspPolicy, orientation: str, xy) -> dict:
         _, _, _, _, info = env.step(np.asarray(action, dtype=np.float64))
         return read_state(env), dict(success=_flag(info["success"]), is_grasped=_flag(info["is_grasped"]),
                                      grasped_ever=_flag(info["episode_stats"]["grasped"]),
-                                     n_lift_significant=int(np.asarray(info["episode_stats"]["n_lift_significant"]).item()))
+                                     n_lift_significant=_count(info["episode_stats"]["n_lift_significant"]))
 
     return run_episode(policy, reset, step)
 
@@ -133,7 +137,8 @@ def main(argv=None) -> int:
     parser.add_argument("--policies", nargs="*", choices=list(BY_NAME))
     parser.add_argument("--orientations", nargs="*", choices=ORIENTATIONS)
     parser.add_argument("--limit", type=int, default=None, help="the first N grid positions per (policy, orientation)")
-    parser.add_argument("--reference", default=None, help="SIMPLER's outcomes (default tests/data/simpler_closed_loop.json)")
+    parser.add_argument("--reference", default=None,
+                        help="SIMPLER's outcomes (default: tests/data/simpler_closed_loop.json)")
     parser.add_argument("--save", type=Path, default=None, help="write our outcomes to FILE as they come")
     parser.add_argument("--ours", type=Path, default=None, help="compare the outcomes --save wrote instead of running")
     parser.add_argument("--json", action="store_true", help="one JSON object: the summary and every episode")

@@ -29,7 +29,7 @@ import numpy as np
 # what a policy reads each step: TCP pose in the robot-base frame ([x, y, z], [w, x, y, z]); the object's pose in
 # the world; the robot base's pose in the world; finger qpos (right, left; rad)
 STATE_KEYS = ("tcp_p", "tcp_q", "obj_p", "obj_q", "base_p", "base_q", "fingers")
-CAN_AXIS_MODEL = np.array([0.0, 1.0, 0.0])  # the coke can's long axis is its model +y (simpler_facts.md)
+CAN_AXIS_MODEL = np.array([0.0, 1.0, 0.0])  # the coke can's long axis is its model +y (its bounding box: 0.123 m along y)
 EPISODE_STEPS = 80  # SIMPLER's max_episode_steps for the pick-coke-can envs
 
 
@@ -54,14 +54,14 @@ class GraspParams:
 
 
 EXACT = GraspParams("exact")
-FAMILY = (  # in the order they are recorded: the first ones spread widest
+FAMILY = (  # in the order they were recorded in SIMPLER's env (docs: fidelity page, closed loop)
     EXACT,
     replace(EXACT, name="across_3.5cm", across=0.035),
     replace(EXACT, name="high_2cm", height=0.02),
+    replace(EXACT, name="across_1.5cm", across=0.015),
     replace(EXACT, name="short_close", close_steps=2),
     replace(EXACT, name="along_3.5cm", along=0.035),
     replace(EXACT, name="fast_lift", lift_per_step=0.04),
-    replace(EXACT, name="across_1.5cm", across=0.015),
     replace(EXACT, name="along_1.5cm", along=0.015),
     replace(EXACT, name="low_1.5cm", height=-0.015),
     replace(EXACT, name="early_close", close_early=0.03),

@@ -94,8 +94,9 @@ def test_the_command_compares_saved_outcomes_without_a_simulator(tmp_path, capsy
 
     from fidelity import closed_loop
 
-    reference = [dict(e, success=k % 3 != 0) for k, e in enumerate(closed_loop.grid_episodes(["exact", "high_2cm"]))]
-    ours = [dict(e, success=k % 3 != 0 or k == 3) for k, e in enumerate(closed_loop.grid_episodes(["exact", "high_2cm"]))]
+    grid = closed_loop.grid_episodes(["exact", "high_2cm"])
+    reference = [dict(e, success=k % 3 != 0) for k, e in enumerate(grid)]
+    ours = [dict(e, success=k % 3 != 0 or k == 3) for k, e in enumerate(grid)]
     (tmp_path / "ref.json").write_text(json.dumps(dict(episodes=reference)))
     (tmp_path / "ours.json").write_text(json.dumps(dict(episodes=ours)))
     args = ["--reference", str(tmp_path / "ref.json"), "--ours", str(tmp_path / "ours.json")]

@@ -43,9 +43,23 @@ def make_env(orientation: str):
     import gymnasium as gym
     import mani_skill2_real2sim.envs  # noqa: F401 - registers SIMPLER's envs
 
-    return gym.make("GraspSingleOpenedCokeCanInScene-v0", obs_mode="state_dict", control_mode=CONTROL_MODE,
-                    robot="google_robot_static", scene_name="dummy_tabletop", sim_freq=513, control_freq=3,
-                    max_episode_steps=10**6, **{ORIENTATION_FLAGS[orientation]: True})
+    env = gym.make("GraspSingleOpenedCokeCanInScene-v0", obs_mode="state_dict", control_mode=CONTROL_MODE,
+                   robot="google_robot_static", scene_name="dummy_tabletop", sim_freq=513, control_freq=3,
+                   max_episode_steps=10**6, **{ORIENTATION_FLAGS[orientation]: True})
+    lower_table_to_0870(env)
+    return env
+
+
+def lower_table_to_0870(env) -> None:
+    """SIMPLER's ``dummy_tabletop`` box has its top at 0.882 (and its code ignores ``scene_offset`` for it); every
+    reference recording has it at 0.870, the ``scene_table_height`` of the real coke-can scene. Moving the static
+    arena down 12 mm once, before the first episode's reset, gives that table: replaying the recorded traces of
+    ``tests/data/simpler_traces.json`` then follows them within 0.02 mm at the first step (12 mm off without it).
+    Added by the integrator after the first recording ran on the 0.882 table; re-record with this in place."""
+    import sapien.core as sapien
+
+    arena = env.unwrapped.arena
+    arena.set_pose(sapien.Pose(np.asarray(arena.pose.p) + np.array([0.0, 0.0, -0.012]), arena.pose.q))
 
 
 def read_state(env) -> dict:
@@ -76,8 +90,8 @@ def episode(env, policy: GraspPolicy, xy) -> dict:
 
 def record(policies, orientations, out: Path) -> dict:
     data = json.loads(out.read_text()) if out.exists() else {}
-    data.setdefault("note", "SIMPLER's own env (ManiSkill2_real2sim ef7a4d4, SAPIEN 2.2.2), physics only, table top 0.870; "
-                            "fidelity/policy_family.py closed loop on SIMPLER's 5x5 coke-can grid, 80 steps; "
+    data.setdefault("note", "SIMPLER's own env (ManiSkill2_real2sim ef7a4d4, SAPIEN 2.2.2), physics only, "
+                            "table top 0.870; fidelity/policy_family.py closed loop on SIMPLER's 5x5 coke-can grid, 80 steps; "
                             "recorded by fidelity/simpler/closed_loop.py")
     data.setdefault("family", {})
     episodes = data.setdefault("episodes", [])
