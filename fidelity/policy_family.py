@@ -61,8 +61,8 @@ FAMILY = (  # in the order they were recorded in SIMPLER's env (docs: fidelity p
     replace(EXACT, name="across_1.5cm", across=0.015),
     replace(EXACT, name="short_close", close_steps=2),
     replace(EXACT, name="along_3.5cm", along=0.035),
-    replace(EXACT, name="fast_lift", lift_per_step=0.04),
     replace(EXACT, name="along_1.5cm", along=0.015),
+    replace(EXACT, name="fast_lift", lift_per_step=0.04),
     replace(EXACT, name="low_1.5cm", height=-0.015),
     replace(EXACT, name="early_close", close_early=0.03),
 )
