@@ -25,11 +25,11 @@ REFERENCE = closed_loop.load_reference()
 SETTINGS = [("exact", "vertical"), ("across_3.5cm", "horizontal"), ("across_3.5cm", "standing"),
             ("across_1.5cm", "standing")]
 SUBSET = [(policy, orientation, index) for policy, orientation in SETTINGS for index in (0, 12, 20)]
-# Today 7 of these 12 get SIMPLER's label (exact vertical 2 of 3, across_3.5cm horizontal 2, across_3.5cm standing 0,
+# Today 8 of these 12 get SIMPLER's label (exact vertical 2 of 3, across_3.5cm horizontal 2, across_3.5cm standing 1,
 # across_1.5cm standing 3; the whole family: docs/fidelity.md, closed loop), and one episode more may differ (another
-# machine's floating point). Every across_3.5cm standing episode here lifts the can where SIMPLER's does not (SIMPLER 2
-# of 25 there, ours 25): the test pins that difference, it does not excuse it.
-SUBSET_AGREES = 7
+# machine's floating point). Two of the across_3.5cm standing episodes here lift the can where SIMPLER's does not
+# (SIMPLER 2 of 25 there, ours 25): the test pins that difference, it does not excuse it.
+SUBSET_AGREES = 8
 MIN_SAME_LABEL = SUBSET_AGREES - 1
 
 
