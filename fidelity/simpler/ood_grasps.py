@@ -1,0 +1,89 @@
+"""The policy family's grasps on ood-bench's YCB targets in SIMPLER's own env; run in an environment with SIMPLER's env.
+
+Drives a user's own install of SimplerEnv's ManiSkill2_real2sim (SAPIEN 2.2.2; ``MS2_REAL2SIM_ASSET_DIR`` set) and
+imports only numpy code of this repository (``fidelity/policy_family.py``, the state adapter of
+``fidelity/simpler/closed_loop.py``). The targets are loaded through SIMPLER's own custom-object path
+(``GraspSingleCustomInScene-v0`` with ``asset_root``/``model_json``): ``python -m fidelity.ood_grasps record``
+writes an asset folder holding ood-bench's prepared collision hulls and visual mesh for each target with its
+density, so SIMPLER's env builds, drops, settles, grasps and evaluates the same object with SIMPLER's material and
+damping. Each episode runs one family policy closed loop and keeps its actions and per-step state, so the same
+actions can be replayed here open loop and the same policy rerun here closed loop.
+
+    MS2_REAL2SIM_ASSET_DIR=... PYTHONPATH=. SIMPLER_PYTHON -m fidelity.simpler.ood_grasps REQUEST.json OUT.json
+
+``REQUEST.json``: ``{"asset_root": DIR, "model_json": FILE, "episodes": [{"target", "xy", "quat", "policy"}]}``.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from fidelity.policy_family import GraspPolicy
+from fidelity.simpler.closed_loop import CONTROL_MODE, ROBOT_INIT, lower_table_to_0870, read_state
+
+
+def make_env(target: str, asset_root: str, model_json: str):
+    import gymnasium as gym
+    import mani_skill2_real2sim.envs  # noqa: F401 - registers SIMPLER's envs
+
+    env = gym.make("GraspSingleCustomInScene-v0", obs_mode="state_dict", control_mode=CONTROL_MODE,
+                   robot="google_robot_static", scene_name="dummy_tabletop", sim_freq=513, control_freq=3,
+                   max_episode_steps=10**6, asset_root=asset_root, model_json=model_json, model_ids=[target])
+    lower_table_to_0870(env)
+    return env
+
+
+def _row(state: dict, info: dict | None = None) -> dict:
+    row = {k: np.asarray(state[k], dtype=np.float64).round(7).tolist() for k in ("tcp_p", "tcp_q", "obj_p", "obj_q")}
+    row["fingers"] = [round(float(f), 7) for f in state["fingers"]]
+    if info is not None:
+        row.update(is_grasped=bool(info["is_grasped"]), success=bool(info["success"]))
+    return row
+
+
+def episode(env, request: dict) -> dict:
+    """One closed-loop episode of the request's policy; its actions, per-step state and SIMPLER's outcome."""
+    env.reset(options={"obj_init_options": {"init_xy": list(request["xy"]), "init_rot_quat": list(request["quat"])},
+                       "robot_init_options": ROBOT_INIT})
+    policy, state = GraspPolicy(request["policy"]), read_state(env)
+    actions, rows, info = [], [_row(state)], {}
+    for _ in range(80):
+        action = policy.act(state)
+        _, _, _, _, info = env.step(np.asarray(action, dtype=np.float64))
+        state = read_state(env)
+        actions.append(np.asarray(action, dtype=np.float64).round(7).tolist())
+        rows.append(_row(state, info))
+    stats = info["episode_stats"]
+    return dict(request, actions=actions, steps=rows, success=bool(info["success"]), grasped=bool(stats["grasped"]),
+                consec_grasp=bool(stats["consec_grasp"]), n_lift_significant=int(stats["n_lift_significant"]),
+                held_at_end=bool(info["is_grasped"]))
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if len(argv) != 2:
+        print(__doc__, file=sys.stderr)
+        return 2
+    request = json.loads(Path(argv[0]).read_text())
+    envs, out = {}, []
+    started = time.perf_counter()
+    for item in request["episodes"]:
+        target = item["target"]
+        if target not in envs:
+            envs[target] = make_env(target, request["asset_root"], request["model_json"])
+        out.append(episode(envs[target], item))
+        print(f"{target:<16} {item['policy']:<14} {item['xy']} success={out[-1]['success']} "
+              f"({time.perf_counter() - started:.0f} s)", flush=True)
+    Path(argv[1]).write_text(json.dumps(dict(episodes=out), separators=(",", ":")) + "\n")
+    for env in envs.values():
+        env.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
