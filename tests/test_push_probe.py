@@ -53,7 +53,7 @@ def test_pushed_can_moves_as_simplers_with_per_direction_friction():
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="PhysX 5.3 TGS clamps an anchor's two friction directions together; "
-                                        "SIMPLER's PhysX 4.1 clamps each alone (README 'What is still different')")
+                                        "SIMPLER's PhysX 4.1 clamps each alone (docs/fidelity.md, 'The engine clamps friction differently')")
 def test_pushed_can_moves_as_simplers():
     assert_moves_as_simplers(_push())
 
