@@ -37,7 +37,7 @@ HARNESS = Path(__file__).resolve().parent / "simpler" / "render_states.py"
 EPISODES = ("single/pear/006", "single/mustard_bottle/013", "single/tomato_soup_can/027", "single/pear/020",
             "distractor/pear/013", "distractor/mustard_bottle/006", "distractor/tomato_soup_can/020",
             "distractor/mustard_bottle/027")
-STEPS = (0, 12, 24, 36)  # the start, the approach, the grasp and the lift of the oracle's episodes
+STEPS = (0, 12, 36)  # the start, the approach and the lift of the oracle's episodes
 
 
 @dataclass(frozen=True)

@@ -2,7 +2,7 @@
 
 ``tests/data/simpler_ood_frames.npz`` holds SIMPLER's frames (its SAPIEN 2.2.2 renderer, driven by
 ``fidelity/simpler/render_states.py``) of the scripted oracle's states in 8 OOD episodes (every target, alone and
-among distractors, all four robot textures), 4 steps each; ``python -m fidelity.ood_frames`` prints the table.
+among distractors, all four robot textures), 3 steps each; ``python -m fidelity.ood_frames`` prints the table.
 """
 
 from __future__ import annotations
