@@ -59,6 +59,12 @@ class FrameComparison:
     off_fraction: float  # of the whole image, a channel more than OFF_LEVELS away
 
 
+def whole_frame_sha256(reference, overlay: np.ndarray) -> str:
+    """SHA-256 of SIMPLER's whole frame rebuilt from its kept pixels over our overlay (equals ``reference.sha256``
+    exactly when our green screen gives SIMPLER's background to the bit)."""
+    return hashlib.sha256(np.ascontiguousarray(reference.simpler_frame(overlay)).tobytes()).hexdigest()
+
+
 def psnr(a: np.ndarray, b: np.ndarray, mask: np.ndarray | None = None) -> float:
     d = (a.astype(np.float64) - b.astype(np.float64)) ** 2
     mse = float(d[mask].mean() if mask is not None else d.mean()) if (mask is None or mask.any()) else 0.0

@@ -7,12 +7,10 @@ scripted episodes over the 4 robot textures, 7 steps each, rendered by SIMPLER's
 
 from __future__ import annotations
 
-import hashlib
-
-import numpy as np
 import pytest
 
 from fidelity import frames
+from fidelity.frames import whole_frame_sha256
 
 REFERENCE = frames.load_reference()
 MIN_PSNR_DB = 40.0  # whole image; before SIMPLER's near plane and robot material: 17-27 dB late in the approach
@@ -32,8 +30,7 @@ def test_the_green_screen_gives_simplers_background_to_the_bit():
 
     overlay = scene.load_overlay(640, 512)
     for ref in REFERENCE:
-        whole = ref.simpler_frame(overlay)
-        assert hashlib.sha256(np.ascontiguousarray(whole).tobytes()).hexdigest() == ref.sha256, \
+        assert whole_frame_sha256(ref, overlay) == ref.sha256, \
             f"{ref.episode} step {ref.step}: SIMPLER's background differs from our overlay"
 
 

@@ -7,12 +7,10 @@ among distractors, all four robot textures), 3 steps each; ``python -m fidelity.
 
 from __future__ import annotations
 
-import hashlib
-
-import numpy as np
 import pytest
 
 from fidelity import ood_frames
+from fidelity.frames import whole_frame_sha256
 
 REFERENCE = ood_frames.load_reference()
 # measured 38.8 dB at worst (the arm across the view late in a lift: its silhouette's edge pixels), 50 dB typical
@@ -43,8 +41,7 @@ def test_the_green_screen_gives_simplers_background_to_the_bit():
 
     overlay = scene.load_overlay(640, 512)
     for ref in REFERENCE:
-        whole = ref.simpler_frame(overlay)
-        assert hashlib.sha256(np.ascontiguousarray(whole).tobytes()).hexdigest() == ref.sha256, \
+        assert whole_frame_sha256(ref, overlay) == ref.sha256, \
             f"{ref.episode} step {ref.step}: SIMPLER's background differs from our overlay"
 
 
