@@ -177,8 +177,9 @@ def test_two_policies_served_from_one_address_are_two_rows_matched_to_the_paper(
 def test_dropped_server_fails_the_remaining_episodes_not_the_run(tmp_path):
     port = free_port()
     server = start_server(port)
-    cmd = [sys.executable, "-m", "ood_bench.cli", *map(str, run_cmd(tmp_path, "--run-name", "dropped", "--policy",
-                                                                  f"remote://127.0.0.1:{port}"))]
+    # one worker: with two, the second episode can finish in the moment between the first record and the kill
+    cmd = [sys.executable, "-m", "ood_bench.cli", *map(str, run_cmd(tmp_path, "--run-name", "dropped", "--workers", "1",
+                                                                  "--policy", f"remote://127.0.0.1:{port}"))]
     run = subprocess.Popen(cmd, env={**os.environ, "PYTHONPATH": str(TESTS)}, stdout=subprocess.PIPE,
                            stderr=subprocess.PIPE, text=True)
     records = tmp_path / "dropped" / "records.jsonl"
