@@ -66,3 +66,38 @@ def test_the_pear_is_grasped_as_in_simplers_engine_open_and_closed_loop():
                                        "turns red once they agree")
 def test_the_bottle_and_the_soup_can_are_grasped_as_in_simplers_engine():
     check_agreement(ood_grasps.compare(centre_episodes("mustard_bottle") + centre_episodes("tomato_soup_can")))
+
+
+DISTRACTOR_RECORDING = json.loads(ood_grasps.REFERENCES["distractor"].read_text())["episodes"]
+
+
+def test_the_distractor_recording_is_the_family_in_the_suites_episodes():
+    def key(e):
+        return e["episode_id"], e["policy"], e["target"], tuple(e["xy"]), json.dumps(e["distractors"])
+
+    assert [key(e) for e in DISTRACTOR_RECORDING] == [key(r) for r in ood_grasps.requests(suite="distractor")]
+    for e in DISTRACTOR_RECORDING:
+        assert set(e["distractors_settled"]) == {d["id"] for d in e["distractors"]}
+        assert len(e["actions"]) == 80 and len(e["steps"]) == 81
+
+
+# where SIMPLER's settle leaves each object, ours within (mm, xy): the targets as alone (docs: where a dropped object
+# lands; measured pear 2.1-3.1, tomato soup can 5.0-5.1, mustard bottle 0.1), every distractor within 2 (measured
+# at most 1.3 over the 61 placements)
+SETTLED_WITHIN_MM = {"pear": 4.0, "tomato_soup_can": 6.0, "mustard_bottle": 1.0, "distractor": 2.0}
+
+
+@pytest.mark.slow
+def test_every_object_among_distractors_comes_to_rest_where_simplers_does():
+    from ood_bench.sim.env import PickEnv
+
+    episodes = list({e["episode_id"]: e for e in DISTRACTOR_RECORDING}.values())
+    env = PickEnv(obs_mode="none")
+    try:
+        for e in episodes:
+            env.reset(options={"episode": ood_grasps.episode_spec(e)})
+            for object_id, mm in ood_grasps.settled_offsets_mm(env, e).items():
+                bound = SETTLED_WITHIN_MM[object_id if object_id == e["target"] else "distractor"]
+                assert mm <= bound, f"{e['episode_id']}: {object_id} rests {mm:.1f} mm from SIMPLER's"
+    finally:
+        env.close()

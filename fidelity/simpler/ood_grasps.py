@@ -11,7 +11,10 @@ actions can be replayed here open loop and the same policy rerun here closed loo
 
     MS2_REAL2SIM_ASSET_DIR=... PYTHONPATH=. SIMPLER_PYTHON -m fidelity.simpler.ood_grasps REQUEST.json OUT.json
 
-``REQUEST.json``: ``{"asset_root": DIR, "model_json": FILE, "episodes": [{"target", "xy", "quat", "policy"}]}``.
+``REQUEST.json``: ``{"asset_root": DIR, "model_json": FILE, "episodes": [{"target", "xy", "quat", "policy"}]}``; an
+episode of the distractor suite also has ``"distractors": [{"id", "xy", "quat"}]`` (drop poses), passed as SIMPLER's
+``distractor_model_ids`` / ``distractor_obj_init_options``, so SIMPLER's env drops and settles them its own way (the
+target first, then each distractor in turn). Each episode's output also holds the settled poses of its distractors.
 """
 
 from __future__ import annotations
@@ -27,15 +30,30 @@ from fidelity.policy_family import GraspPolicy
 from fidelity.simpler.closed_loop import CONTROL_MODE, ROBOT_INIT, lower_table_to_0870, read_state
 
 
-def make_env(target: str, asset_root: str, model_json: str):
+def make_env(target: str, asset_root: str, model_json: str, distractors: bool = False):
     import gymnasium as gym
     import mani_skill2_real2sim.envs  # noqa: F401 - registers SIMPLER's envs
 
+    extra = dict(distractor_model_ids=[]) if distractors else {}  # not None: reset then takes them from its options
     env = gym.make("GraspSingleCustomInScene-v0", obs_mode="state_dict", control_mode=CONTROL_MODE,
                    robot="google_robot_static", scene_name="dummy_tabletop", sim_freq=513, control_freq=3,
-                   max_episode_steps=10**6, asset_root=asset_root, model_json=model_json, model_ids=[target])
+                   max_episode_steps=10**6, asset_root=asset_root, model_json=model_json, model_ids=[target], **extra)
     lower_table_to_0870(env)
+    keep_table_at_0870(env)
     return env
+
+
+def keep_table_at_0870(env) -> None:
+    """A reset that names distractors rebuilds SIMPLER's scene, its table back at 0.882: lower every rebuilt arena
+    before the objects are dropped on it (``_load_actors`` builds the arena first)."""
+    u = env.unwrapped
+    build_arena = u._load_arena_helper
+
+    def build_lowered_arena(*args, **kwargs):
+        build_arena(*args, **kwargs)
+        lower_table_to_0870(env)
+
+    u._load_arena_helper = build_lowered_arena
 
 
 def _row(state: dict, info: dict | None = None) -> dict:
@@ -48,8 +66,16 @@ def _row(state: dict, info: dict | None = None) -> dict:
 
 def episode(env, request: dict) -> dict:
     """One closed-loop episode of the request's policy; its actions, per-step state and SIMPLER's outcome."""
-    env.reset(options={"obj_init_options": {"init_xy": list(request["xy"]), "init_rot_quat": list(request["quat"])},
-                       "robot_init_options": ROBOT_INIT})
+    options = {"obj_init_options": {"init_xy": list(request["xy"]), "init_rot_quat": list(request["quat"])},
+               "robot_init_options": ROBOT_INIT}
+    distractors = request.get("distractors") or []
+    if distractors:
+        options["distractor_model_ids"] = [d["id"] for d in distractors]
+        options["distractor_obj_init_options"] = {
+            d["id"]: {"init_xy": list(d["xy"]), "init_rot_quat": list(d["quat"])} for d in distractors}
+    env.reset(options=options)
+    settled = {a.name: np.concatenate([a.pose.p, a.pose.q]).astype(np.float64).round(7).tolist()
+               for a in env.unwrapped.distractor_objs}
     policy, state = GraspPolicy(request["policy"]), read_state(env)
     actions, rows, info = [], [_row(state)], {}
     for _ in range(80):
@@ -61,7 +87,7 @@ def episode(env, request: dict) -> dict:
     stats = info["episode_stats"]
     return dict(request, actions=actions, steps=rows, success=bool(info["success"]), grasped=bool(stats["grasped"]),
                 consec_grasp=bool(stats["consec_grasp"]), n_lift_significant=int(stats["n_lift_significant"]),
-                held_at_end=bool(info["is_grasped"]))
+                held_at_end=bool(info["is_grasped"]), **({"distractors_settled": settled} if distractors else {}))
 
 
 def main(argv=None) -> int:
@@ -73,11 +99,12 @@ def main(argv=None) -> int:
     envs, out = {}, []
     started = time.perf_counter()
     for item in request["episodes"]:
-        target = item["target"]
-        if target not in envs:
-            envs[target] = make_env(target, request["asset_root"], request["model_json"])
-        out.append(episode(envs[target], item))
-        print(f"{target:<16} {item['policy']:<14} {item['xy']} success={out[-1]['success']} "
+        key = (item["target"], bool(item.get("distractors")))
+        if key not in envs:
+            envs[key] = make_env(item["target"], request["asset_root"], request["model_json"], distractors=key[1])
+        out.append(episode(envs[key], item))
+        name = item.get("episode_id", item["target"])
+        print(f"{name:<28} {item['policy']:<14} {item['xy']} success={out[-1]['success']} "
               f"({time.perf_counter() - started:.0f} s)", flush=True)
     Path(argv[1]).write_text(json.dumps(dict(episodes=out), separators=(",", ":")) + "\n")
     for env in envs.values():
