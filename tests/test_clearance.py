@@ -179,3 +179,16 @@ def test_where_the_arm_cannot_reach_the_pass_height_it_passes_lower():
     for step in range(1, 4):  # the TCP does not move (out of reach): each stall lowers the pass
         policy.act(dict(state=s, step=step))
     assert policy.pass_relief == pytest.approx(3 * policy.settings.stall_hover_drop_m) and policy.hover_now == policy.settings.hover_m
+
+
+def test_a_moved_body_is_the_body_built_where_it_was_moved_to():
+    rng = np.random.default_rng(0)
+    points = rng.normal(scale=0.03, size=(12, 3))
+    offset = np.array([0.2, -0.1, 0.05])
+    moved = clearance.moved(clearance.body_from_points(points), offset)
+    built = clearance.body_from_points(points + offset)
+    np.testing.assert_allclose(moved.support, built.support, atol=1e-12)
+    assert (moved.bottom, moved.top) == pytest.approx((built.bottom, built.top))
+    np.testing.assert_allclose(moved.points, built.points)
+    cut = 0.05 + float(np.median(points[:, 2]))  # and the part below a height as well
+    np.testing.assert_allclose(moved.below(cut).support, built.below(cut).support, atol=1e-12)

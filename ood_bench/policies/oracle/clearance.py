@@ -68,6 +68,13 @@ def gripper_bodies(tcp_position, tcp_rotation: np.ndarray, hulls_at_tcp) -> list
     return [body_from_points(position + np.asarray(hull, dtype=np.float64) @ tcp_rotation.T) for hull in hulls_at_tcp]
 
 
+def moved(body: Body, offset) -> Body:
+    """``body`` translated by ``offset`` (x, y, z): its support grows by the offset along each direction."""
+    offset = np.asarray(offset, dtype=np.float64)
+    points = None if body.points is None else body.points + offset
+    return Body(body.support + NORMALS @ offset[:2], body.bottom + offset[2], body.top + offset[2], points)
+
+
 def objects_in(state: dict, with_target: bool = False) -> list[Body]:
     """The objects on the table but the target (the target first, too, ``with_target``) of a privileged state."""
     footprints = list(np.asarray(state.get("obstacle_footprints_at_base", np.zeros((0, 1, 2))), dtype=np.float64))
@@ -142,8 +149,10 @@ def pass_above(tcp_position, goal, rotations, hulls_at_tcp, objects: list[Body],
     steps = max(1, int(np.ceil(np.linalg.norm(goal[:2] - tcp_position[:2]) / (margin / 2))))
     along = np.linspace(0.0, 1.0, steps + 1)
     way = [tcp_position[:2] + s * (goal[:2] - tcp_position[:2]) for s in along]
-    heights = np.array([max(clear_height(gripper_bodies(np.r_[xy, z], rotation, hulls_at_tcp), z, objects, margin,
-                                         height, ignore) for rotation in rotations) for xy in way]) - relief
+    # each rotation's bodies once, moved to every point of the way (a move only shifts a body's support)
+    at_origin = [gripper_bodies(np.zeros(3), rotation, hulls_at_tcp) for rotation in rotations]
+    heights = np.array([max(clear_height([moved(b, (xy[0], xy[1], z)) for b in bodies], z, objects, margin, height,
+                                         ignore) for bodies in at_origin) for xy in way]) - relief
     blocked = np.nonzero(heights > z + height / 2)[0]  # points it cannot pass at its present height
     if blocked.size:  # rise first: go no farther than the last point it can pass at this height
         goal[:2] = way[max(int(blocked[0]) - 1, 0)]
