@@ -192,3 +192,20 @@ def test_a_moved_body_is_the_body_built_where_it_was_moved_to():
     np.testing.assert_allclose(moved.points, built.points)
     cut = 0.05 + float(np.median(points[:, 2]))  # and the part below a height as well
     np.testing.assert_allclose(moved.below(cut).support, built.below(cut).support, atol=1e-12)
+
+
+def test_the_heights_along_a_way_are_clear_height_at_each_point_to_the_bit():
+    rng = np.random.default_rng(1)
+    rotations = [quat_to_matrix(START_TCP[3:]), quat_to_matrix([0.0, 0.0, 1.0, 0.0])]
+    at_origin = [clearance.gripper_bodies(np.zeros(3), r, GRIPPER) for r in rotations]
+    objects = [clearance.object_body(*footprints.footprint(cylinder(xy, 0.03, h)))
+               for xy, h in (((0.55, -0.05), 0.12), ((0.62, 0.02), 0.04), ((0.48, 0.08), 0.19))]
+    z = 0.93
+    way = [np.array([0.40, -0.20]) + s * np.array([0.25, 0.30]) for s in np.linspace(0, 1, 41)]
+    way += [np.array(w) for w in rng.uniform([0.4, -0.1], [0.7, 0.1], size=(40, 2))]
+    ignore = {(0, 1), (2, 0)}
+    loop = np.array([max(clearance.clear_height([clearance.moved(b, (xy[0], xy[1], z)) for b in bodies], z, objects,
+                                                0.02, 0.015, ignore) for bodies in at_origin) for xy in way])
+    vectorised = clearance.heights_along(at_origin, way, z, objects, 0.02, 0.015, ignore)
+    assert np.isfinite(loop).any() and np.isinf(loop).any()  # both kinds of point are on this way
+    assert np.array_equal(loop, vectorised)

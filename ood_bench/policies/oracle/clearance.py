@@ -127,6 +127,27 @@ def clear_height(gripper: list[Body], tcp_z: float, obstacles: list[Body], margi
     return float(need)
 
 
+def heights_along(at_origin: list[list[Body]], way, z: float, objects: list[Body], margin: float,
+                  vertical_margin: float, ignore=()) -> np.ndarray:
+    """``clear_height`` at every plan-view point of ``way`` (TCP height ``z``), the most over the gripper's
+    rotations (``at_origin``: each rotation's bodies with the TCP at the origin), in one array operation. Each body
+    is moved to each point (a move only shifts its support: ``moved``) with the same arithmetic as
+    ``clear_height(moved(...))``, so the heights are equal to the bit."""
+    bodies = [b for rotation in at_origin for b in rotation]
+    per_rotation = len(at_origin[0])
+    support = np.stack([b.support for b in bodies])  # (B, K)
+    moved_bottom = np.array([b.bottom for b in bodies]) + np.float64(z)  # (B,)
+    shift = np.stack([NORMALS @ np.asarray((xy[0], xy[1], z), dtype=np.float64)[:2] for xy in way])  # (W, K)
+    opposite = np.stack([o.support[_OPPOSITE] for o in objects])  # (J, K)
+    gaps = np.max(-(support[None] + shift[:, None])[:, :, None, :] - opposite[None, None], axis=-1)  # (W, B, J)
+    tops = np.array([o.top for o in objects])
+    need = (tops[None, :] + vertical_margin) - (moved_bottom[:, None] - z)  # (B, J)
+    counted = np.ones((len(bodies), len(objects)), dtype=bool)
+    for i, j in ignore:
+        counted[i::per_rotation, j] = False  # the same body index in every rotation
+    return np.where((gaps < margin) & counted[None], need[None], -np.inf).max(axis=(1, 2))
+
+
 def pass_above(tcp_position, goal, rotations, hulls_at_tcp, objects: list[Body], grasp_position, grasp_rotation,
                margin: float, height: float, relief: float = 0.0) -> np.ndarray:
     """The goal of a move from ``tcp_position`` toward ``goal``, raised (or the way to it shortened) so that the
@@ -149,10 +170,8 @@ def pass_above(tcp_position, goal, rotations, hulls_at_tcp, objects: list[Body],
     steps = max(1, int(np.ceil(np.linalg.norm(goal[:2] - tcp_position[:2]) / (margin / 2))))
     along = np.linspace(0.0, 1.0, steps + 1)
     way = [tcp_position[:2] + s * (goal[:2] - tcp_position[:2]) for s in along]
-    # each rotation's bodies once, moved to every point of the way (a move only shifts a body's support)
     at_origin = [gripper_bodies(np.zeros(3), rotation, hulls_at_tcp) for rotation in rotations]
-    heights = np.array([max(clear_height([moved(b, (xy[0], xy[1], z)) for b in bodies], z, objects, margin, height,
-                                         ignore) for bodies in at_origin) for xy in way]) - relief
+    heights = heights_along(at_origin, way, z, objects, margin, height, ignore) - relief
     blocked = np.nonzero(heights > z + height / 2)[0]  # points it cannot pass at its present height
     if blocked.size:  # rise first: go no farther than the last point it can pass at this height
         goal[:2] = way[max(int(blocked[0]) - 1, 0)]
