@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fidelity import agreement
 from fidelity.policy_family import GraspPolicy, run_episode
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -243,9 +244,18 @@ def summary(rows: list[dict]) -> dict:
                max_obj_held_mm=max(r["replay"]["max_obj_held_mm"] for r in rows), rates=rates,
                max_target_settled_mm=max(mm for is_target, mm in settled if is_target),
                max_distractor_settled_mm=max((mm for is_target, mm in settled if not is_target), default=None))
+    out["replay_agreement"] = rate_agreement(rates, "replay")
     if all("closed_loop" in r for r in rows):
         out["closed_loop_same_label"] = sum(r["closed_loop"]["success"] == r["simpler_success"] for r in rows)
+        out["closed_loop_agreement"] = rate_agreement(rates, "closed_loop")
     return out
+
+
+def rate_agreement(rates: dict, side: str) -> dict:
+    """SIMPLER's two figures over the (target, policy) rates, SIMPLER's env the reference (``fidelity.agreement``)."""
+    ours = [r[side] / r["n"] for r in rates.values()]
+    reference = [r["simpler"] / r["n"] for r in rates.values()]
+    return dict(pearson=round(agreement.pearson(ours, reference), 3), mmrv=round(agreement.mmrv(ours, reference), 3))
 
 
 def print_table(rows: list[dict]) -> None:
@@ -268,8 +278,10 @@ def print_table(rows: list[dict]) -> None:
     print(f"open loop: {s['replay_same_label']}/{s['episodes']} same label, "
           f"{s['replay_dropped_where_simpler_holds']} dropped where SIMPLER holds, object within "
           f"{s['max_obj_held_mm']:.1f} mm of SIMPLER's while grasped")
+    print(f"open loop: rates r {s['replay_agreement']['pearson']}, MMRV {s['replay_agreement']['mmrv']}")
     if "closed_loop_same_label" in s:
-        print(f"closed loop: {s['closed_loop_same_label']}/{s['episodes']} same label")
+        print(f"closed loop: {s['closed_loop_same_label']}/{s['episodes']} same label, rates r "
+              f"{s['closed_loop_agreement']['pearson']}, MMRV {s['closed_loop_agreement']['mmrv']}")
 
 
 def main(argv=None) -> int:

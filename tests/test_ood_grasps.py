@@ -101,3 +101,21 @@ def test_every_object_among_distractors_comes_to_rest_where_simplers_does():
                 assert mm <= bound, f"{e['episode_id']}: {object_id} rests {mm:.1f} mm from SIMPLER's"
     finally:
         env.close()
+
+
+def test_the_summary_gives_simplers_two_figures_over_the_target_policy_rates():
+    def row(target, policy, simpler, ours):
+        replay = dict(success=ours, held_at_end=ours, max_obj_held_mm=1.0, settled_mm={target: 0.5})
+        return dict(target=target, policy=policy, xy=[0, 0], simpler_success=simpler, simpler_held_at_end=simpler,
+                    replay=replay, closed_loop=dict(success=ours))
+
+    # SIMPLER: pear 2/2, bottle 1/2, soup can 0/2; ours the same order, and then the bottle and the soup can swapped
+    labels = [("pear", [True, True]), ("mustard_bottle", [True, False]), ("tomato_soup_can", [False, False])]
+    same = [row(t, "exact", s, s) for t, ss in labels for s in ss]
+    s = ood_grasps.summary(same)
+    assert s["closed_loop_agreement"] == s["replay_agreement"] == dict(pearson=1.0, mmrv=0.0)
+    swapped = [row(t, "exact", s, o) for (t, ss), (_, os_) in zip(labels, [labels[0], labels[2], labels[1]])
+               for s, o in zip(ss, os_)]
+    s = ood_grasps.summary(swapped)
+    assert s["closed_loop_agreement"]["mmrv"] == pytest.approx((0 + 0.5 + 0.5) / 3, abs=1e-3)
+    assert s["closed_loop_agreement"]["pearson"] < 0.6
