@@ -15,9 +15,10 @@ episode (the first episode of every process also pays the renderer's warm-up, so
 rate of a short slice; use 8 episodes or more); the start-up (env build, Ray start, that warm-up) is the wall time
 less the episodes at that rate per parallel env. The whole suite's time is extrapolated as start-up + 216
 episodes at the measured rate, and the outcomes of every run are compared episode by episode. ``--checkouts``
-runs each configuration once per ood-bench checkout given (its path first on ``PYTHONPATH``), one after the other,
-``--repeat`` times (A B A B), for a before/after ratio on a shared machine. The scaling table gives 1 and 2 workers
-as measured here and more as projected: one core each at the serial run's seconds per episode plus its start-up.
+runs each configuration once per ood-bench checkout given (its path first on ``PYTHONPATH``, run from inside
+it), one after the other, ``--repeat`` times (A B A B), for a before/after ratio on a shared machine. The scaling
+table gives 1 and 2 workers as measured here and more as projected: one core each at the serial run's seconds per
+episode plus its start-up.
 Prints markdown tables and, last, one JSON object.
 """
 
@@ -57,17 +58,31 @@ def load_average() -> str:
         return "n/a"
 
 
+def checkout_environment(checkout: str | None) -> tuple[dict, str | None]:
+    """The environment and working folder that make ``python -m ood_bench.cli`` import ``checkout``: its path first
+    on PYTHONPATH, and run from inside it, since ``-m`` puts the working folder ahead of PYTHONPATH (run from
+    another checkout, that one would be measured instead). Checked: exits if the import resolves elsewhere."""
+    env = dict(os.environ)
+    if not checkout:
+        return env, None
+    checkout = str(Path(checkout).resolve())
+    env["PYTHONPATH"] = os.pathsep.join([checkout, *filter(None, [env.get("PYTHONPATH")])])
+    found = subprocess.run([sys.executable, "-c", "import ood_bench; print(ood_bench.__file__)"], capture_output=True,
+                           text=True, env=env, cwd=checkout).stdout.strip()
+    if not found.startswith(checkout + os.sep):
+        raise SystemExit(f"--checkouts {checkout}: ood_bench imports from {found or 'nowhere'}, not from the checkout")
+    return env, checkout
+
+
 def run(name: str, render: bool, ids: list[str], results: Path, checkout: str | None = None) -> dict:
     parallel, extra = CONFIGS[name]
     run_name = f"{name}{'_render' if render else ''}_{time.monotonic_ns()}"
-    env = dict(os.environ)
-    if checkout:
-        env["PYTHONPATH"] = os.pathsep.join([checkout, *filter(None, [env.get("PYTHONPATH")])])
+    env, cwd = checkout_environment(checkout)
     load_before = load_average()
     start = time.perf_counter()
     proc = subprocess.run([sys.executable, "-m", "ood_bench.cli", "run", "--episodes", *ids, "--results-dir",
                            str(results), "--run-name", run_name, "--quiet", *extra, *(["--render"] if render else [])],
-                          capture_output=True, text=True, env=env)
+                          capture_output=True, text=True, env=env, cwd=cwd)
     wall = time.perf_counter() - start
     if proc.returncode != 0:
         raise SystemExit(f"{run_name}: {proc.stderr[-2000:]}")

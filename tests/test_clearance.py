@@ -63,6 +63,21 @@ def test_footprint_circumscribes_the_points():
     assert {tuple(np.round(c, 9)) for c in corners} == {(0.02, 0.01), (-0.02, 0.01), (-0.02, -0.01), (0.02, -0.01)}
 
 
+def test_an_objects_footprint_is_recomputed_only_when_a_pose_changes():
+    points = cylinder((0.0, 0.0), 0.03, 0.1, bottom=0.0)
+    objects = footprints.ObjectFootprints({"can": points})
+    to_base, at = np.eye(4), np.eye(4)
+    at[:3, 3] = [0.4, -0.1, 0.8]
+    first = objects.at("can", to_base, at)
+    assert objects.at("can", to_base, at) is first  # the same physics state: kept
+    moved = at.copy()
+    moved[0, 3] += 0.01
+    again = objects.at("can", to_base, moved)
+    fresh = footprints.footprint(footprints.transform(to_base @ moved, points))
+    np.testing.assert_array_equal(again[0], fresh[0])
+    np.testing.assert_allclose(again[0], first[0] + [0.01, 0.0], atol=1e-12)
+
+
 def test_gap_is_the_signed_plan_view_distance():
     a = clearance.object_body(square(0, 0, 0.01), [0, 0.1])
     assert clearance.gap(a, clearance.object_body(square(0.05, 0, 0.01), [0, 0.1])) == pytest.approx(0.03)

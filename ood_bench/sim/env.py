@@ -233,8 +233,8 @@ class PickEnv(BaseEnv):
         self._finger_bodies = {side: tuple(sapien_object(links[n]) for n in names) for side, names in FINGER_LINKS.items()}
         self._robot_bodies = set(id(sapien_object(link)) for link in self.agent.robot.get_links())
         # each object's collision vertices in its own frame (its footprint in the privileged state)
-        self._object_points = {a.name: footprints.collision_points(rigid_body(a))
-                               for a in [self.target] + self.distractor_actors}
+        self._footprints = footprints.ObjectFootprints({a.name: footprints.collision_points(rigid_body(a))
+                                                        for a in [self.target] + self.distractor_actors})
         scene.ignore_fixed_pairs([self.table, self.ground], self.agent.fixed_links())
 
     def _initialize_episode(self, env_idx, options: dict):
@@ -269,9 +269,7 @@ class PickEnv(BaseEnv):
                                          self.agent.tcp.pose.sp).astype(np.float32)
 
     def _footprint_at_base(self, actor, to_base: np.ndarray):
-        to_base_from_actor = to_base @ actor.pose.sp.to_transformation_matrix()
-        points = footprints.transform(to_base_from_actor, self._object_points[actor.name])
-        return footprints.footprint(points)
+        return self._footprints.at(actor.name, to_base, actor.pose.sp.to_transformation_matrix())
 
     def _after_control_step(self):
         impulses, touching_other = self.contact_state()

@@ -46,6 +46,23 @@ def footprint(points: np.ndarray, directions: int = FOOTPRINT_SIDES) -> tuple[np
     return vertices, np.array([points[:, 2].min(), points[:, 2].max()])
 
 
+class ObjectFootprints:
+    """Each object's footprint in a frame, from its collision vertices (``points``: name -> (P, 3) in its own
+    frame), kept while neither pose changes: the policy's state and the observation ask at the same physics state."""
+
+    def __init__(self, points: dict[str, np.ndarray]):
+        self.points = points
+        self._kept = {}  # name -> (the two poses' bytes, footprint)
+
+    def at(self, name: str, to_frame: np.ndarray, to_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The footprint of ``name`` posed at ``to_world`` (4 x 4), in the frame that ``to_frame`` maps world into."""
+        poses = to_frame.tobytes() + to_world.tobytes()
+        kept = self._kept.get(name)
+        if kept is None or kept[0] != poses:
+            kept = self._kept[name] = (poses, footprint(transform(to_frame @ to_world, self.points[name])))
+        return kept[1]
+
+
 def padded(groups: list[np.ndarray]) -> np.ndarray:
     """Point groups of different sizes as one array (G, max size, 3), each padded with copies of its first point."""
     size = max(len(g) for g in groups)

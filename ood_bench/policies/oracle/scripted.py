@@ -35,6 +35,7 @@ from ...benchmark.rotations import matrix_to_rotvec, quat_to_matrix, rot_y, rot_
 from ..base import Policy, _jsonable
 from ..settings import settings_from_config
 from . import clearance
+from .grasp_options import GraspOptions
 from .settings import OracleSettings
 
 
@@ -107,24 +108,24 @@ class ScriptedPolicy(Policy):
         if self.reference_rotation is None:
             self.reference_rotation = tcp_rotation.copy()  # the robot's initial gripper orientation
         obstacles = clearance.objects_in(state)
-        first = self._candidates(state, obstacles, [self.settings.pitch_base_rad], [0.0])
-        k = self._choose(first, self.settings.grasp_clearance_m[:1])
+        options = self._candidates(state, obstacles, [self.settings.pitch_base_rad], [0.0])
+        k = options.choose(self.settings.grasp_clearance_m[:1])
         if k is None:
             more = self._candidates(state, obstacles, self.settings.avoid_pitch_rad, [0.0, *self.settings.avoid_shift_m])
-            options = {key: np.concatenate([first[key], more[key]]) for key in first}
-            k = self._choose(options, self.settings.grasp_clearance_m)
-            first = options
+            options = options.extended(more)
+            k = options.choose(self.settings.grasp_clearance_m)
         if k is None:  # no way with room: the one that leaves the most
-            k = int(np.argmax(np.where(first["graspable"], first["gap"] - 1e-3 * first["cost"], -np.inf)))
-        self.yaw = float(first["yaw"][k])
-        self.grasp_gap = float(first["gap"][k])
-        self.grasp_shift = float(first["shift"][k])
-        self.goal_rotation = first["rotation"][k]
+            k = options.roomiest()
+        self.yaw = float(options.yaw[k])
+        self.grasp_gap = options.gap(k)
+        self.grasp_shift = float(options.shift[k])
+        self.goal_rotation = options.rotation[k]
         self._set_grasp_point(state)
 
-    def _candidates(self, state: dict, obstacles, pitches, shifts) -> dict:
-        """Every closing direction for each approach tilt and grasp shift, with the target's half width across it,
-        the open gripper's clearance from the neighbours and a cost (the turn, the change of tilt, the shift)."""
+    def _candidates(self, state: dict, obstacles, pitches, shifts) -> GraspOptions:
+        """Every closing direction for each approach tilt and grasp shift, with the target's half width across it
+        and a cost (the turn, the change of tilt, the shift); the open gripper's clearance from the neighbours is
+        measured when the choice asks for it."""
         target = np.asarray(state["target_pose_at_base"], dtype=np.float64)
         half = np.asarray(state["target_half_extents"], dtype=np.float64)
         obj_rotation = quat_to_matrix(target[3:7])
@@ -132,7 +133,7 @@ class ScriptedPolicy(Policy):
         # the smallest turn; ties: for a target to the robot's left (base y > 0) the one turning the other way
         pref = -1.0 if target[1] > 0 else 1.0
         turns = np.deg2rad(np.arange(-90, 90, self.settings.turn_step_deg))
-        out = {key: [] for key in ("yaw", "rotation", "shift", "gap", "cost", "width")}
+        out = {key: [] for key in ("yaw", "rotation", "shift", "cost", "width")}
         for pitch_base in pitches:
             # pitch the approach axis forward for far targets: keeps the wrist off its joint limit
             pitch = -float(np.clip(self.settings.pitch_gain * (target[0] - self.settings.pitch_x0_m), 0.0, 1.0)) * self.settings.pitch_max_rad
@@ -143,31 +144,19 @@ class ScriptedPolicy(Policy):
             widths = np.array([self._target_width(state, obj_rotation, half, current + t) for t in turns])
             for shift in shifts:
                 for turn, yaw, width in zip(turns, yaws, widths):
-                    rotation = self._turned(tilted, yaw)
-                    gap = np.inf
-                    if obstacles and hulls is not None:
-                        grasp = self._grasp_point(state, rotation, shift)
-                        gap = clearance.clearance(clearance.gripper_bodies(grasp, rotation, hulls), obstacles)
                     cost = abs(turn) - 1e-3 * pref * turn + abs(pitch_base - self.settings.pitch_base_rad) \
                         + self.settings.shift_cost_per_m * abs(shift)
-                    for key, value in zip(out, (yaw, rotation, shift, gap, cost, width)):
+                    for key, value in zip(out, (yaw, self._turned(tilted, yaw), shift, cost, width)):
                         out[key].append(value)
-        out = {key: np.asarray(value) for key, value in out.items()}
-        narrowest = out["width"].min()
-        out["narrow"] = out["width"] <= narrowest + self.settings.width_tie_m
-        out["graspable"] = 2 * out["width"] <= max(self.settings.max_grasp_width_m, 2 * narrowest)
-        out["cost"] = out["cost"] + self.settings.width_cost_per_m * (out["width"] - narrowest)
-        return out
 
-    def _choose(self, options: dict, clearances) -> int | None:
-        """The cheapest option across the narrowest side with each clearance in turn, then across any graspable
-        side; None if none has the last clearance."""
-        for needed in clearances:
-            for allowed in (options["narrow"], options["graspable"]):
-                pool = allowed & (options["gap"] >= needed)
-                if pool.any():
-                    return int(np.argmin(np.where(pool, options["cost"], np.inf)))
-        return None
+        def measure(rotation, shift) -> float:
+            if not obstacles or hulls is None:
+                return np.inf
+            grasp = self._grasp_point(state, rotation, shift)
+            return clearance.clearance(clearance.gripper_bodies(grasp, rotation, hulls), obstacles)
+
+        return GraspOptions(**out, measure=measure, max_grasp_width=self.settings.max_grasp_width_m,
+                            width_tie=self.settings.width_tie_m, width_cost_per_m=self.settings.width_cost_per_m)
 
     def _solve_yaws(self, tcp_rotation, current, turns) -> np.ndarray:
         """The yaw that turns the closing direction by each of ``turns`` (modulo pi) from ``current``: of the two
