@@ -9,8 +9,9 @@ physics only), reading the same state each step as on SIMPLER's side. The refere
 then Pearson r and MMRV over those rates with SIMPLER's env as the reference (``fidelity/agreement.py``) and the
 rows more than 2 of 25 apart (issue 22's acceptance).
 
-    .venv/bin/python -m fidelity.closed_loop [--policies NAME ...] [--orientations ...] [--limit N]
+    .venv/bin/python -m fidelity.closed_loop [--policies NAME ...] [--orientations ...] [--limit N] [--every K]
                                              [--reference FILE] [--save FILE | --ours FILE] [--json]
+                                             [--finger-torsion]
 
 ``--limit N`` runs the first N grid positions of each (policy, orientation) only (the figures are then over
 those episodes). The full run is 75 episodes per policy (about 5-15 s each on one core); ``--save FILE`` keeps our
@@ -105,15 +106,17 @@ def run_here(reference_episodes: list[dict], env=None, save: Path | None = None)
             env.close()
 
 
-def select(episodes: list[dict], policies=None, orientations=None, limit: int | None = None) -> list[dict]:
-    """The reference episodes of these policies / orientations, the first ``limit`` grid positions of each."""
+def select(episodes: list[dict], policies=None, orientations=None, limit: int | None = None,
+           every: int = 1) -> list[dict]:
+    """The reference episodes of these policies / orientations: every ``every``-th grid position of each (0, every,
+    2 every, ...), the first ``limit`` of those."""
     out, seen = [], {}
     for e in episodes:
         if (policies and e["policy"] not in policies) or (orientations and e["orientation"] not in orientations):
             continue
         key = (e["policy"], e["orientation"])
-        seen[key] = seen.get(key, 0) + 1
-        if limit is None or seen[key] <= limit:
+        index = seen[key] = seen.get(key, -1) + 1
+        if index % every == 0 and (limit is None or index // every < limit):
             out.append(e)
     return out
 
@@ -137,14 +140,22 @@ def main(argv=None) -> int:
     parser.add_argument("--policies", nargs="*", choices=list(BY_NAME))
     parser.add_argument("--orientations", nargs="*", choices=ORIENTATIONS)
     parser.add_argument("--limit", type=int, default=None, help="the first N grid positions per (policy, orientation)")
+    parser.add_argument("--every", type=int, default=1, help="every K-th grid position only (0, K, 2K, ...)")
     parser.add_argument("--reference", default=None,
                         help="SIMPLER's outcomes (default: tests/data/simpler_closed_loop.json)")
     parser.add_argument("--save", type=Path, default=None, help="write our outcomes to FILE as they come")
     parser.add_argument("--ours", type=Path, default=None, help="compare the outcomes --save wrote instead of running")
     parser.add_argument("--json", action="store_true", help="one JSON object: the summary and every episode")
+    parser.add_argument("--finger-torsion", action="store_true",
+                        help="with SIMPLER's torsional friction at the fingers (docs: fidelity page, fix 7)")
     args = parser.parse_args(argv)
+    if args.finger_torsion:
+        from ood_bench.sim import robot
+
+        robot.FINGER_TORSION = True
     try:
-        reference = select(load_reference(args.reference)["episodes"], args.policies, args.orientations, args.limit)
+        reference = select(load_reference(args.reference)["episodes"], args.policies, args.orientations, args.limit,
+                           max(args.every, 1))
     except (OSError, ValueError, KeyError) as error:
         print(f"fidelity.closed_loop: cannot read SIMPLER's outcomes: {error}", file=sys.stderr)
         return 2

@@ -72,3 +72,10 @@ def test_a_subset_of_the_family_gets_simplers_labels():
     report = "; ".join(f"{k[0]}/{k[1]}/{k[2]}: SIMPLER {r['success']} ours {o['success']}"
                        for k, o, r in zip(SUBSET, ours, reference) if o["success"] != r["success"])
     assert sum(same) >= MIN_SAME_LABEL, report
+
+
+def test_select_takes_every_kth_grid_position():
+    rows = closed_loop.select(REFERENCE["episodes"], ["exact"], ["vertical"], every=3)
+    grid = [e["xy"] for e in REFERENCE["episodes"] if e["policy"] == "exact" and e["orientation"] == "vertical"]
+    assert [r["xy"] for r in rows] == grid[::3]
+    assert len(closed_loop.select(REFERENCE["episodes"], ["exact"], ["vertical"], limit=2, every=3)) == 2

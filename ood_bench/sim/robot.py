@@ -21,6 +21,7 @@ from ..benchmark import assets, suites
 from .controllers import EEDeltaPoseAlignPlannerConfig, GripperDeltaTargetPlannerConfig
 from .handles import sapien_object
 from .robot_urdf import simulated_urdf
+from .torsion import FingerTorsion
 
 CONTROL_MODE = "arm_pd_ee_delta_pose_align_interpolate_by_planner_gripper_pd_joint_target_delta_pos_interpolate_by_planner"
 
@@ -46,6 +47,10 @@ ARM_ARMATURE_FROM_DRIVE = True
 # (identified on the scripted grasps: the mean finger-object contact impulse while closing, per orientation)
 GRIPPER_STIFFNESS, GRIPPER_DAMPING = 200.0, 8.0
 FINGER_STALL_SCALE = 0.23
+# The finger links' torsional friction (their patch radii below) applied as SIMPLER's PhysX 4.1 applies it, to
+# every finger contact patch, where PhysX 5.3 applies it to almost none (``torsion.py``; docs: fidelity page, fix 7).
+# Off until the oracle's episodes are re-run under it and its cost is brought down; set it before building an env.
+FINGER_TORSION = False
 
 # SIMPLER's initial qpos, by joint name (SAPIEN 3 orders the active joints differently from SAPIEN 2)
 INIT_QPOS = {
@@ -147,9 +152,14 @@ class GoogleRobotStatic(BaseAgent):
         self.keyframes = {START_KEYFRAME: Keyframe(pose=BASE_POSE, qpos=np.array([INIT_QPOS[n] for n in names]))}
         self.finger_qpos_index = [names.index(n) for n in GRIPPER_JOINTS]
         self._px_robot = sapien_object(self.robot)  # every substep: numpy on the SAPIEN object, no tensors
+        links = self._px_robot.get_links()
+        fingers = [link for link in links if link.name.endswith(tuple(FINGER_CONTACT_LINKS))]
+        self.finger_torsion = FingerTorsion(self.scene.px, fingers, links) if FINGER_TORSION else None
         set_articulation_render_material(self._px_robot, **ROBOT_RENDER_MATERIAL)
 
     def before_simulation_step(self):
+        if self.finger_torsion is not None:
+            self.finger_torsion.update()
         self.controller.before_simulation_step()
         self._px_robot.set_qf(self._px_robot.compute_passive_force(gravity=True, coriolis_and_centrifugal=True))
 
