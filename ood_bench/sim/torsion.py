@@ -11,8 +11,9 @@ twist drive about the contact normal that holds the body's twist to the finger's
 (its error corrected at 0.8 / dt, PhysX 4.1's friction bias) and at the finger's spin, its impulse per physics
 step bounded by ``mu N r`` with ``N`` the contact's normal impulse in the step before and ``r`` PhysX's radius from
 the two shapes' radii and the penetration. The drive joins the body to the world, following the finger: a joint to
-the finger itself would switch off their contacts. The finger is held by its drive and the arm's, and the objects
-are light, so the reaction it does not feel is small.
+the finger itself would switch off their contacts. So the finger never feels the reaction, and where two fingers'
+drives disagree they push the hand with torques real torsion never exerts: that is why this is off by default
+(docs: fidelity page, fix 7, "Is the gain the torsion's?").
 
 The finger shapes keep no PhysX torsional radius of their own (``FingerTorsion.take_radii``), so a patch that happens
 to have one anchor here is not given the friction twice.
