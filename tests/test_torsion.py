@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from sapien import physx
 
 from ood_bench.sim import torsion
 
@@ -32,9 +33,9 @@ def test_normal_frame_twists_about_the_normal(normal):
 
 @pytest.mark.slow
 def test_a_squeezed_can_gets_the_fingers_torsional_friction(monkeypatch):
-    """Grasping a lying can, the fingers' contacts with it get twist drives bounded by mu N r (N s m per physics
-    step), the finger shapes keep SIMPLER's radii for it and none for PhysX, and a drive that has lost its contact
-    is released."""
+    """Grasping a lying can, each finger contact with it gets a twist spring to that finger, bounded by mu N r (N s
+    m per physics step), while the contact itself stays (a PhysX joint keeps the contact it was made on); the finger
+    shapes keep SIMPLER's radii for it and none for PhysX; a spring whose contact ended is gone."""
     from ood_bench.benchmark.episode import coke_can_episode
     from ood_bench.sim.env import PickEnv
     from fidelity.closed_loop import read_state
@@ -47,49 +48,95 @@ def test_a_squeezed_can_gets_the_fingers_torsional_friction(monkeypatch):
     try:
         env.reset(options={"episode": coke_can_episode("horizontal", (-0.235, 0.20))})
         agent = env.unwrapped.agent
-        assert agent.finger_torsion is not None
-        shapes = [s for link in agent.finger_torsion.fingers.values() for s in link.get_collision_shapes()]
+        torsion_ = agent.finger_torsion
+        assert torsion_ is not None
+        shapes = [s for link in torsion_.fingers.values() for s in link.get_collision_shapes()]
         assert all(s.patch_radius == 0.0 and s.min_patch_radius == 0.0 for s in shapes)  # PhysX adds none itself
-        assert sorted({round(r[1], 3) for r in agent.finger_torsion.radii.values()}) == [0.01, 0.1]  # SIMPLER's
+        assert sorted({round(r[1], 3) for r in torsion_.radii.values()}) == [0.01, 0.1]  # SIMPLER's
+        frames = {link.name.split("link_finger")[-1]: torsion_.body_frames[id(link)]
+                  for link in torsion_.fingers.values()}
+        assert frames["_left"] == robot.SIMPLER_FINGER_BODY_FRAMES["link_finger_left"]  # SIMPLER's, not SAPIEN 3's
+        assert frames["_tip_left"] != frames["_left"]
+        can = rigid_body(env.unwrapped.target)
         policy, state = GraspPolicy("exact"), read_state(env)
+        start_z = float(state["obj_p"][2])
         for _ in range(60):
             env.step(policy.act(state))
             state = read_state(env)
-            if policy.phase == "lift":
+            if policy.phase == "lift" and policy.phase_steps > 3:
                 break
-        agent.finger_torsion.update()
-        pressed = list(agent.finger_torsion._pressed())
+        assert state["obj_p"][2] > start_z + 0.01, "the can is lifted with the springs on"
+        pressed = list(torsion_._pressed())
         assert pressed, "the closed fingers press the can"
         for finger, body, normal, centre, bound in pressed:
-            assert body is rigid_body(env.unwrapped.target)
+            assert body is can
             assert 0.0 < bound < 1.0  # mu N r per physics step: N s m
+            assert np.dot(normal, (body.entity_pose * body.cmass_local_pose).p - centre) > 0.0  # into the can
         keys = {(id(f), id(b)) for f, b, *_ in pressed}
-        drives = agent.finger_torsion.drives
-        assert keys == set(agent.finger_torsion.anchors) and keys <= set(drives)
-        released = [d for k, d in drives.items() if k not in keys]
-        assert all(d.get_drive_property_twist()[2] == 0.0 for d in released)
-        for key in keys:  # a held contact: its twist drive is stiff (PhysX 4.1's bias) and bounded by mu N r
-            stiffness, damping, limit, _ = drives[key].get_drive_property_twist()
+        assert keys <= set(torsion_.drives) and set(torsion_.drives) == set(torsion_.patches)
+        for finger, body, *_ in pressed:
+            drive = torsion_.drives[(id(finger), id(body))]
+            assert drive.parent is finger and drive.entity is body.entity
+            stiffness, damping, limit, _ = drive.get_drive_property_twist()
             assert stiffness > 0.0 and damping > 0.0 and 0.0 < limit < 1.0
+        env.step(np.array([0, 0, 0, 0, 0, 0, -1.0]))  # open: the contacts end, and their springs go
+        for _ in range(3):
+            env.step(np.zeros(7))
+        torsion_.update()
+        assert not torsion_.drives and not can.entity.find_component_by_type(physx.PhysxDriveComponent)
     finally:
         env.close()
 
 
-@pytest.mark.parametrize("axis, angle", [([0, 0, 1], 0.3), ([1, 2, -0.5], 1e-3), ([0.2, -1, 0.1], 2.5)])
-def test_rotation_vector_recovers_axis_and_angle(axis, angle):
-    from scipy.spatial.transform import Rotation
+@pytest.mark.slow
+@pytest.mark.parametrize("policy, orientation, xy", [("across_3.5cm", "standing", (-0.35, -0.02))])
+def test_with_the_torsion_row_a_grasp_fails_where_simplers_does(monkeypatch, policy, orientation, xy):
+    """SIMPLER's env drops this off-centre grasp of the standing can (its torsion row spins the can out of the hand)
+    and holds it without its torsional radius; ours holds it without the row and drops it with it."""
+    from fidelity import closed_loop
+    from ood_bench.sim import robot
 
-    def wxyz(rotation):
-        x, y, z, w = rotation.as_quat()
-        return [w, x, y, z]
+    reference = [e for e in closed_loop.load_reference()["episodes"]
+                 if e["policy"] == policy and e["orientation"] == orientation and tuple(e["xy"]) == xy]
+    assert len(reference) == 1 and reference[0]["success"] is False
+    outcome = {}
+    for on in (False, True):
+        monkeypatch.setattr(robot, "FINGER_TORSION", on)
+        outcome[on] = closed_loop.run_here(reference)[0]["success"]
+    assert outcome == {False: True, True: False}
 
-    v = np.asarray(axis, dtype=float) / np.linalg.norm(axis) * angle
-    before = Rotation.from_rotvec([0.4, -0.2, 1.1])
-    after = Rotation.from_rotvec(v) * before  # turned by v in the world frame
-    assert np.allclose(torsion.rotation_vector(wxyz(after), wxyz(before)), v, atol=1e-9)
-    assert np.allclose(torsion.rotation_vector(wxyz(before), wxyz(before)), 0.0)
-    flipped = [-c for c in wxyz(after)]  # the same rotation
-    assert np.allclose(torsion.rotation_vector(flipped, wxyz(before)), v, atol=1e-9)
+
+def _about(axis, angle):
+    axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+    return (np.cos(angle / 2), *(np.sin(angle / 2) * axis))
+
+
+def test_physx41_angle_is_half_the_twist_for_an_axis_aligned_normal_and_blind_to_its_sign():
+    """PhysX 4.1's torsion angle: the finger (body 1) turned by 0.3 rad about +z from where the patch began gives
+    atan(tan(0.15)) = 0.15 for the normal +z and the same for -z, so the row restores the twist for one and drives
+    it on for the other."""
+    identity = (1.0, 0.0, 0.0, 0.0)
+    turned = _about([0, 0, 1], 0.3)
+    assert torsion.physx41_torsion_angle(identity, turned, identity, [0, 0, 1]) == pytest.approx(0.15)
+    assert torsion.physx41_torsion_angle(identity, turned, identity, [0, 0, -1]) == pytest.approx(0.15)
+    assert torsion.physx41_torsion_angle(identity, identity, identity, [0, 0, 1]) == 0.0
+
+
+def test_physx41_angle_keeps_the_patch_start_and_mixes_in_other_rotations():
+    """The relative rotation when the patch began cancels; a turn about an axis across the normal, which is no
+    twist, gives an angle once the finger's body frame is turned from the world's (the vector part is taken in the
+    finger's body frame, the normal in the world's)."""
+    q0 = _about([0.3, -1.0, 0.2], 0.7)
+    start = _about([1.0, 0.5, 0.0], 1.1)
+    rel = torsion.quaternion_multiply(torsion.quaternion_conjugate(q0), start)
+    assert torsion.physx41_torsion_angle(q0, start, rel, [0.6, 0.0, 0.8]) == pytest.approx(0.0, abs=1e-12)
+    identity = (1.0, 0.0, 0.0, 0.0)
+    across = _about([1, 0, 0], 0.2)  # a turn about x, the normal z: no twist
+    assert torsion.physx41_torsion_angle(identity, across, identity, [0, 0, 1]) == pytest.approx(0.0, abs=1e-12)
+    frame = _about([0, 1, 0], np.pi / 2)  # the finger's body frame turned a quarter about y: its x is the world's -z
+    turned = torsion.quaternion_multiply(across, frame)
+    rel = torsion.quaternion_multiply(torsion.quaternion_conjugate(identity), frame)
+    assert torsion.physx41_torsion_angle(identity, turned, rel, [0, 0, 1]) == pytest.approx(0.1, abs=1e-9)
 
 
 @pytest.mark.slow

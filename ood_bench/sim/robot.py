@@ -49,8 +49,17 @@ GRIPPER_STIFFNESS, GRIPPER_DAMPING = 200.0, 8.0
 FINGER_STALL_SCALE = 0.23
 # The finger links' torsional friction (their patch radii below) applied as SIMPLER's PhysX 4.1 applies it, to
 # every finger contact patch, where PhysX 5.3 applies it to almost none (``torsion.py``; docs: fidelity page, fix 7).
-# Off until the oracle's episodes are re-run under it and its cost is brought down; set it before building an env.
+# Off: open loop it lifts more laid-vertically cans than SIMPLER does, and the oracle's episodes have not been re-run
+# under it; set it before building an env.
 FINGER_TORSION = False
+# PhysX 4.1's torsion angle is taken in the finger's body frame (its centre-of-mass frame), and its sign depends on
+# that frame. For these two links SIMPLER's SAPIEN 2.2.2 turns the URDF inertia into a principal frame that does not
+# reproduce it (R diag(I) R^T in the link frame is not the URDF's tensor; SAPIEN 3's is): their ``cmass_local_pose``
+# rotations there, [w, x, y, z] (the tips' and nails' agree with SAPIEN 3's)
+SIMPLER_FINGER_BODY_FRAMES = {
+    "link_finger_right": (0.04311329126358032, -0.20311376452445984, 0.9568859934806824, 0.20311395823955536),
+    "link_finger_left": (0.04311329126358032, -0.20311376452445984, 0.9568859934806824, 0.20311395823955536),
+}
 
 # SIMPLER's initial qpos, by joint name (SAPIEN 3 orders the active joints differently from SAPIEN 2)
 INIT_QPOS = {
@@ -154,7 +163,8 @@ class GoogleRobotStatic(BaseAgent):
         self._px_robot = sapien_object(self.robot)  # every substep: numpy on the SAPIEN object, no tensors
         links = self._px_robot.get_links()
         fingers = [link for link in links if link.name.endswith(tuple(FINGER_CONTACT_LINKS))]
-        self.finger_torsion = FingerTorsion(self.scene.px, fingers, links) if FINGER_TORSION else None
+        self.finger_torsion = (FingerTorsion(self.scene.px, fingers, links, SIMPLER_FINGER_BODY_FRAMES)
+                              if FINGER_TORSION else None)
         set_articulation_render_material(self._px_robot, **ROBOT_RENDER_MATERIAL)
 
     def before_simulation_step(self):

@@ -1,19 +1,35 @@
-"""SIMPLER's torsional friction on the fingers' contacts, which PhysX 5.3 does not give them.
+"""SIMPLER's torsional friction on the fingers' contacts: PhysX 4.1's torsion row, which PhysX 5.3 does not build.
 
-SIMPLER gives its finger links a torsional patch radius (0.1 m; the nails 0.01 m): the friction that resists an
-object twisting about the contact normal, up to ``mu N r``. Both PhysX versions apply it only to a friction patch
-with a single anchor, and they pick anchors differently: PhysX 4.1 (SIMPLER's) adds a patch's second anchor only
-where its contact points lie more than the friction correlation distance (0.025 m) apart, so every finger patch
-keeps one anchor and its torsional friction; PhysX 5.3 adds the second anchor at 0.1 um, so a finger patch here
-has two and none (docs: fidelity page, fix 7). Neither rule is a setting in SAPIEN 3, so each finger contact with a
-free body that PhysX 4.1 would give one anchor gets the friction back here, as PhysX 4.1's torsion row works: a
-twist drive about the contact normal that holds the body's twist to the finger's from where the contact began
-(its error corrected at 0.8 / dt, PhysX 4.1's friction bias) and at the finger's spin, its impulse per physics
-step bounded by ``mu N r`` with ``N`` the contact's normal impulse in the step before and ``r`` PhysX's radius from
-the two shapes' radii and the penetration. The drive joins the body to the world, following the finger: a joint to
-the finger itself would switch off their contacts. So the finger never feels the reaction, and where two fingers'
-drives disagree they push the hand with torques real torsion never exerts: that is why this is off by default
-(docs: fidelity page, fix 7, "Is the gain the torsion's?").
+SIMPLER gives its finger links a torsional patch radius (0.1 m; the nails 0.01 m). Both PhysX versions build a
+torsional friction row only for a friction patch with a single anchor, and they pick anchors differently: PhysX 4.1
+(SIMPLER's) adds a patch's second anchor only where its contact points lie more than the friction correlation
+distance (0.025 m) apart, so every finger patch keeps one anchor and its torsion row; PhysX 5.3 adds the second
+anchor at 0.1 um, so a finger patch here has two and none (docs: fidelity page, fix 7). Neither rule is a setting in
+SAPIEN 3, so each finger contact with a free body that PhysX 4.1 would give one anchor gets PhysX 4.1's row back
+here, as its TGS solver builds it for an articulation contact (``DyTGSContactPrep.cpp``):
+
+- the row constrains the relative angular velocity about the contact normal ``n`` (from the finger, PhysX's body 1,
+  into the object, body 0): ``(w_object - w_finger) . n``, driven to ``-0.8 / dt`` times its error, its impulse per
+  physics step bounded by ``mu N r`` (``N`` the patch's normal impulse, ``r`` PhysX's radius from the two shapes'
+  radii and the penetration);
+- its error is *not* the twist about ``n``: PhysX 4.1 keeps the bodies' relative rotation from when the patch began
+  (``relativeQuat``), takes the rotation since then in the finger's body frame (``deltaQ``), multiplies its vector
+  part component-wise with the world normal and takes ``atan(sum(dq_i n_i^2) / dq_w)``. That is the twist for an
+  axis-aligned normal pointing along +x, +y or +z of both frames, and otherwise a mix of the relative rotation's
+  components with the sign of none of them: for some normals the row turns the object *away* from the finger's
+  twist, up to its bound. That is how SIMPLER's fingers spin and kick a standing can grasped off its centre (the
+  can turns 66 degrees about its axis within a control step of the first touch) where without the torsional radius
+  SIMPLER's env holds it as this env did (docs: fidelity page, fix 7).
+
+Here the row is a twist spring between the object and the finger link (a ``PhysxDriveComponent`` on the object whose
+parent is the finger): its frames are re-based every physics step so that their twist is zero, and its target is
+PhysX 4.1's angle, so the spring turns the object relative to the finger as PhysX 4.1's row does (its stiffness
+gives the fraction ``1 - exp(-0.8)`` of the error that the row's bias removes over one TGS step), bounded by
+``mu N r``. A patch begins where a finger touches a body and lasts, as in PhysX 4.1, while its normal stays within
+``PXC_SAME_NORMAL`` of where it began in both bodies; the drive goes with the contact. A PhysX joint between two
+bodies keeps a contact that exists when it is made and switches off new ones, so the drive is removed in the
+physics step after its contact ends. Not emulated: PhysX 4.1 also starts a patch over once any of its friction rows
+clamps, which SAPIEN 3 does not report.
 
 The finger shapes keep no PhysX torsional radius of their own (``FingerTorsion.take_radii``), so a patch that happens
 to have one anchor here is not given the friction twice.
@@ -30,10 +46,42 @@ from sapien import physx
 # PhysX 4.1's default PxSceneDesc::frictionCorrelationDistance (SAPIEN 2 keeps it): a patch whose contacts lie
 # farther apart than this gets a second anchor there and no torsional friction
 CORRELATION_DISTANCE = 0.025
-# the twist drive's damping (force mode): stiff enough that only its bound limits it
+# PhysX 4.1's PXC_SAME_NORMAL: a friction patch is kept while its normal, held in both bodies, stays this close
+SAME_NORMAL = 0.999
+# PhysX 4.1's friction bias: a friction row removes its error at 0.8 / dt, over one TGS step 1 - exp(-0.8) of it
+FRICTION_BIAS = 0.8
+STEP_FRACTION = 1.0 - math.exp(-FRICTION_BIAS)
+# the twist spring's damping (force mode): stiff enough that only its bound limits it
 TWIST_DAMPING = 1e5
-# PhysX 4.1's friction bias: a torsion row corrects its twist error at 0.8 / dt (DyTGSContactPrep.cpp)
-TWIST_BIAS = 0.8
+
+
+def quaternion_multiply(a, b) -> tuple:
+    """``a * b`` for quaternions [w, x, y, z]."""
+    aw, ax, ay, az = (float(v) for v in a)
+    bw, bx, by, bz = (float(v) for v in b)
+    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
+
+
+def quaternion_conjugate(q) -> tuple:
+    w, x, y, z = (float(v) for v in q)
+    return (w, -x, -y, -z)
+
+
+def physx41_torsion_angle(q0, q1, relative_q, normal) -> float:
+    """PhysX 4.1's torsion-row angle (its error is minus this): body 0's and body 1's world body-frame rotations
+    ``q0``, ``q1``, their relative rotation when the patch began ``relative_q`` (``q0^* q1`` then) and the world
+    contact normal, quaternions [w, x, y, z]. ``DyTGSContactPrep.cpp``: ``deltaQ = (q0 relQ)^* q1``, ``temp =
+    (deltaQ.x n.x, deltaQ.y n.y, deltaQ.z n.z, deltaQ.w)``, ``atan(temp . n / temp.w)`` (0 if ``|temp| <= 1e-6``)."""
+    dw, dx, dy, dz = quaternion_multiply(quaternion_conjugate(quaternion_multiply(q0, relative_q)), q1)
+    nx, ny, nz = (float(v) for v in normal)
+    tx, ty, tz = dx * nx, dy * ny, dz * nz
+    if math.sqrt(tx * tx + ty * ty + tz * tz + dw * dw) <= 1e-6:
+        return 0.0
+    along = tx * nx + ty * ny + tz * nz
+    if dw == 0.0:
+        return math.copysign(math.pi / 2, along)
+    return math.atan(along / dw)
 
 
 def normal_frame(normal: np.ndarray, point: np.ndarray) -> sapien.Pose:
@@ -56,22 +104,11 @@ def normal_frame(normal: np.ndarray, point: np.ndarray) -> sapien.Pose:
     return sapien.Pose(m)
 
 
-def rotation_vector(q_after, q_before) -> np.ndarray:
-    """The axis-angle vector of the rotation from ``q_before`` to ``q_after`` (unit quaternions [w, x, y, z], world
-    frame): ``q_after * conj(q_before)``."""
-    aw, ax, ay, az = (float(v) for v in q_after)
-    bw, bx, by, bz = (float(v) for v in q_before)
-    # q_after * conj(q_before)
-    w = aw * bw + ax * bx + ay * by + az * bz
-    x = -aw * bx + ax * bw - ay * bz + az * by
-    y = -aw * by + ax * bz + ay * bw - az * bx
-    z = -aw * bz - ax * by + ay * bx + az * bw
-    if w < 0.0:
-        w, x, y, z = -w, -x, -y, -z
-    s = math.sqrt(x * x + y * y + z * z)
-    if s < 1e-12:
-        return np.zeros(3)
-    return np.array([x, y, z]) * (2.0 * math.atan2(s, w) / s)
+def rotation_matrix(q) -> np.ndarray:
+    w, x, y, z = (float(v) for v in q)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
 def torsional_radius(radius: float, min_radius: float, penetration: float) -> float:
@@ -89,18 +126,25 @@ def single_anchor(points: np.ndarray) -> bool:
 
 
 class FingerTorsion:
-    """The fingers' torsional friction, refreshed before every physics step (``update``)."""
+    """The fingers' torsional friction, refreshed before every physics step (``update``).
 
-    def __init__(self, px_system, finger_links, robot_links):
+    ``body_frames``: for a finger link, by name, the rotation of its body frame (PhysX's centre-of-mass frame, which
+    PhysX 4.1's angle is taken in) in the link frame, [w, x, y, z], where SIMPLER's engine chose a different one from
+    this engine's ``cmass_local_pose`` for the same inertia; the other links keep theirs."""
+
+    def __init__(self, px_system, finger_links, robot_links, body_frames: dict | None = None):
         self.px = px_system
         self.radii = self.take_radii(finger_links)
         self.robot = {id(link) for link in robot_links}
         self.fingers = {id(link): link for link in finger_links}
-        self.drives: dict[tuple[int, int], physx.PhysxDriveComponent] = {}
+        frames = body_frames or {}
+        # SAPIEN 3 prefixes a link's name with its scene and robot
+        self.body_frames = {id(link): tuple(next((q for name, q in frames.items() if link.name.endswith(name)),
+                                                 link.cmass_local_pose.q)) for link in finger_links}
         self.dt = px_system.timestep
-        self._last_rotation: dict[int, np.ndarray] = {}  # finger link -> quaternion [w, x, y, z]
-        # (twist frame in the body, in the finger) where each contact's patch started, kept while it lasts
-        self.anchors: dict[tuple[int, int], tuple[sapien.Pose, sapien.Pose]] = {}
+        self.drives: dict[tuple[int, int], physx.PhysxDriveComponent] = {}
+        # (finger, body) -> the patch's relative rotation q_body^* q_finger and its normal in each body frame
+        self.patches: dict[tuple[int, int], tuple[tuple, np.ndarray, np.ndarray]] = {}
 
     @staticmethod
     def take_radii(finger_links) -> dict[int, tuple[float, float]]:
@@ -116,8 +160,8 @@ class FingerTorsion:
         return radii
 
     def _pressed(self):
-        """(finger link, free body, contact normal, contact centre, impulse bound) for each finger contact that PhysX
-        4.1 would give torsional friction."""
+        """(finger link, free body, contact normal from the finger into the body, contact centre, impulse bound) for
+        each finger contact that PhysX 4.1 would give torsional friction."""
         for contact in self.px.get_contacts():
             b0, b1 = contact.bodies
             if id(b0) in self.fingers:
@@ -146,37 +190,45 @@ class FingerTorsion:
             penetration = -min(p.separation for p in points)
             r = torsional_radius(max(radius, body_shape.patch_radius), max(min_radius, body_shape.min_patch_radius),
                                  penetration)
-            if r > 0.0:
-                yield finger, body, impulses.sum(axis=0), positions.mean(axis=0), mu * normal_impulse * r
+            if r <= 0.0:
+                continue
+            centre = positions.mean(axis=0)
+            normal = impulses.sum(axis=0)
+            normal /= np.linalg.norm(normal)
+            # into the body: a convex body's centre of mass lies on the inner side of every contact plane
+            if np.dot(normal, (body.entity_pose * body.cmass_local_pose).p - centre) < 0.0:
+                normal = -normal
+            yield finger, body, normal, centre, mu * normal_impulse * r
 
     def update(self) -> None:
-        # each finger's spin over the last physics step, from its rotation before and after it (SAPIEN 3 reports a
-        # pressed finger's velocity with the solver's position correction in it)
-        rotations = {}
         active = set()
         for finger, body, normal, centre, bound in self._pressed():
             key = (id(finger), id(body))
+            q_body = quaternion_multiply(body.entity_pose.q, body.cmass_local_pose.q)
+            q_finger = quaternion_multiply(finger.entity_pose.q, self.body_frames[id(finger)])
+            patch = self.patches.get(key)
+            if patch is not None:
+                _, in_body, in_finger = patch
+                held_body, held_finger = rotation_matrix(q_body) @ in_body, rotation_matrix(q_finger) @ in_finger
+                if held_body @ held_finger < SAME_NORMAL or held_body @ normal < SAME_NORMAL:
+                    patch = None  # PhysX 4.1 starts the patch over
+            if patch is None:
+                patch = self.patches[key] = (quaternion_multiply(quaternion_conjugate(q_body), q_finger),
+                                             rotation_matrix(q_body).T @ normal, rotation_matrix(q_finger).T @ normal)
             drive = self.drives.get(key)
             if drive is None:
-                # a joint to the finger itself would switch off the finger's contacts with the body
                 drive = self.drives[key] = physx.PhysxDriveComponent(body)
                 body.entity.add_component(drive)
-                drive.set_limit_twist(-np.pi, np.pi)
-            if key not in self.anchors:
-                frame = normal_frame(normal, centre)
-                self.anchors[key] = (body.entity_pose.inv() * frame, finger.entity_pose.inv() * frame)
-            in_body, in_finger = self.anchors[key]
-            parent = finger.entity_pose * in_finger
-            axis = parent.to_transformation_matrix()[:3, 0]
-            rotation = rotations.setdefault(id(finger), finger.entity_pose.q)
-            before = self._last_rotation.get(id(finger))
-            spin = 0.0 if before is None else float(np.dot(rotation_vector(rotation, before), axis)) / self.dt
-            drive.set_pose_in_parent(parent)
-            drive.set_pose_in_child(in_body)
-            drive.set_drive_velocity_target(np.zeros(3), np.array([spin, 0.0, 0.0]))
-            drive.set_drive_property_twist(TWIST_BIAS * TWIST_DAMPING / self.dt, TWIST_DAMPING, force_limit=bound)
+                drive.parent = finger
+            angle = physx41_torsion_angle(q_body, q_finger, patch[0], normal)
+            frame = normal_frame(normal, centre)
+            drive.set_pose_in_parent(finger.entity_pose.inv() * frame)
+            drive.set_pose_in_child(body.entity_pose.inv() * frame)
+            drive.set_drive_target(sapien.Pose(q=[math.cos(angle / 2.0), math.sin(angle / 2.0), 0.0, 0.0]))
+            stiffness = STEP_FRACTION / (1.0 - STEP_FRACTION) * TWIST_DAMPING / self.dt
+            drive.set_drive_property_twist(stiffness, TWIST_DAMPING, force_limit=bound)
             active.add(key)
-        for key in [k for k in self.anchors if k not in active]:  # contacts that ended: their drives let go
-            self.drives[key].set_drive_property_twist(0.0, 0.0, force_limit=0.0)
-            del self.anchors[key]
-        self._last_rotation = rotations
+        for key in [k for k in self.drives if k not in active]:  # contacts that ended: their drives go
+            drive = self.drives.pop(key)
+            drive.entity.remove_component(drive)
+            self.patches.pop(key, None)
