@@ -18,8 +18,8 @@ here, as its TGS solver builds it for an articulation contact (``DyTGSContactPre
   axis-aligned normal pointing along +x, +y or +z of both frames, and otherwise a mix of the relative rotation's
   components with the sign of none of them: for some normals the row turns the object *away* from the finger's
   twist, up to its bound. That is how SIMPLER's fingers spin and kick a standing can grasped off its centre (the
-  can turns 66 degrees about its axis within a control step of the first touch) where without the torsional radius
-  SIMPLER's env holds it as this env did (docs: fidelity page, fix 7).
+  can turns 36 degrees about its axis in the control step of the first touch, 66 by the next) where without the
+  torsional radius SIMPLER's env holds it as this env did (docs: fidelity page, fix 7).
 
 Here the row is a twist spring between the object and the finger link (a ``PhysxDriveComponent`` on the object whose
 parent is the finger): its frames are re-based every physics step so that their twist is zero, and its target is
