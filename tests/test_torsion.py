@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from sapien import physx
 
+from ood_bench.benchmark.rotations import quat_conjugate, quat_multiply
 from ood_bench.sim import torsion
 
 
@@ -128,14 +129,14 @@ def test_physx41_angle_keeps_the_patch_start_and_mixes_in_other_rotations():
     finger's body frame, the normal in the world's)."""
     q0 = _about([0.3, -1.0, 0.2], 0.7)
     start = _about([1.0, 0.5, 0.0], 1.1)
-    rel = torsion.quaternion_multiply(torsion.quaternion_conjugate(q0), start)
+    rel = quat_multiply(quat_conjugate(q0), start)
     assert torsion.physx41_torsion_angle(q0, start, rel, [0.6, 0.0, 0.8]) == pytest.approx(0.0, abs=1e-12)
     identity = (1.0, 0.0, 0.0, 0.0)
     across = _about([1, 0, 0], 0.2)  # a turn about x, the normal z: no twist
     assert torsion.physx41_torsion_angle(identity, across, identity, [0, 0, 1]) == pytest.approx(0.0, abs=1e-12)
     frame = _about([0, 1, 0], np.pi / 2)  # the finger's body frame turned a quarter about y: its x is the world's -z
-    turned = torsion.quaternion_multiply(across, frame)
-    rel = torsion.quaternion_multiply(torsion.quaternion_conjugate(identity), frame)
+    turned = quat_multiply(across, frame)
+    rel = quat_multiply(quat_conjugate(identity), frame)
     assert torsion.physx41_torsion_angle(identity, turned, rel, [0, 0, 1]) == pytest.approx(0.1, abs=1e-9)
 
 

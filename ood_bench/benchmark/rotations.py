@@ -63,6 +63,12 @@ def quat_multiply(a, b) -> np.ndarray:
                      w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
 
 
+def quat_conjugate(q) -> np.ndarray:
+    """The inverse rotation of a unit quaternion (wxyz)."""
+    w, x, y, z = q
+    return np.array([w, -x, -y, -z])
+
+
 def quat_angle(q1, q2) -> float:
     """Angle (rad) of the rotation between two unit quaternions (wxyz)."""
     d = abs(float(np.dot(np.asarray(q1, dtype=np.float64), np.asarray(q2, dtype=np.float64))))

@@ -43,6 +43,8 @@ import numpy as np
 import sapien
 from sapien import physx
 
+from ..benchmark.rotations import quat_conjugate, quat_multiply, quat_to_matrix
+
 # PhysX 4.1's default PxSceneDesc::frictionCorrelationDistance (SAPIEN 2 keeps it): a patch whose contacts lie
 # farther apart than this gets a second anchor there and no torsional friction
 CORRELATION_DISTANCE = 0.025
@@ -55,25 +57,12 @@ STEP_FRACTION = 1.0 - math.exp(-FRICTION_BIAS)
 TWIST_DAMPING = 1e5
 
 
-def quaternion_multiply(a, b) -> tuple:
-    """``a * b`` for quaternions [w, x, y, z]."""
-    aw, ax, ay, az = (float(v) for v in a)
-    bw, bx, by, bz = (float(v) for v in b)
-    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
-
-
-def quaternion_conjugate(q) -> tuple:
-    w, x, y, z = (float(v) for v in q)
-    return (w, -x, -y, -z)
-
-
 def physx41_torsion_angle(q0, q1, relative_q, normal) -> float:
     """PhysX 4.1's torsion-row angle (its error is minus this): body 0's and body 1's world body-frame rotations
     ``q0``, ``q1``, their relative rotation when the patch began ``relative_q`` (``q0^* q1`` then) and the world
     contact normal, quaternions [w, x, y, z]. ``DyTGSContactPrep.cpp``: ``deltaQ = (q0 relQ)^* q1``, ``temp =
     (deltaQ.x n.x, deltaQ.y n.y, deltaQ.z n.z, deltaQ.w)``, ``atan(temp . n / temp.w)`` (0 if ``|temp| <= 1e-6``)."""
-    dw, dx, dy, dz = quaternion_multiply(quaternion_conjugate(quaternion_multiply(q0, relative_q)), q1)
+    dw, dx, dy, dz = (float(v) for v in quat_multiply(quat_conjugate(quat_multiply(q0, relative_q)), q1))
     nx, ny, nz = (float(v) for v in normal)
     tx, ty, tz = dx * nx, dy * ny, dz * nz
     if math.sqrt(tx * tx + ty * ty + tz * tz + dw * dw) <= 1e-6:
@@ -102,13 +91,6 @@ def normal_frame(normal: np.ndarray, point: np.ndarray) -> sapien.Pose:
     m[:3, 2] = (ny * yz - nz * yy, nz * yx - nx * yz, nx * yy - ny * yx)
     m[:3, 3] = point
     return sapien.Pose(m)
-
-
-def rotation_matrix(q) -> np.ndarray:
-    w, x, y, z = (float(v) for v in q)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
 def torsional_radius(radius: float, min_radius: float, penetration: float) -> float:
@@ -142,6 +124,7 @@ class FingerTorsion:
         self.body_frames = {id(link): tuple(next((q for name, q in frames.items() if link.name.endswith(name)),
                                                  link.cmass_local_pose.q)) for link in finger_links}
         self.dt = px_system.timestep
+        self.stiffness = STEP_FRACTION / (1.0 - STEP_FRACTION) * TWIST_DAMPING / self.dt
         self.drives: dict[tuple[int, int], physx.PhysxDriveComponent] = {}
         # (finger, body) -> the patch's relative rotation q_body^* q_finger and its normal in each body frame
         self.patches: dict[tuple[int, int], tuple[tuple, np.ndarray, np.ndarray]] = {}
@@ -204,17 +187,18 @@ class FingerTorsion:
         active = set()
         for finger, body, normal, centre, bound in self._pressed():
             key = (id(finger), id(body))
-            q_body = quaternion_multiply(body.entity_pose.q, body.cmass_local_pose.q)
-            q_finger = quaternion_multiply(finger.entity_pose.q, self.body_frames[id(finger)])
+            q_body = quat_multiply(body.entity_pose.q, body.cmass_local_pose.q)
+            q_finger = quat_multiply(finger.entity_pose.q, self.body_frames[id(finger)])
+            r_body, r_finger = quat_to_matrix(q_body), quat_to_matrix(q_finger)
             patch = self.patches.get(key)
             if patch is not None:
                 _, in_body, in_finger = patch
-                held_body, held_finger = rotation_matrix(q_body) @ in_body, rotation_matrix(q_finger) @ in_finger
+                held_body, held_finger = r_body @ in_body, r_finger @ in_finger
                 if held_body @ held_finger < SAME_NORMAL or held_body @ normal < SAME_NORMAL:
                     patch = None  # PhysX 4.1 starts the patch over
             if patch is None:
-                patch = self.patches[key] = (quaternion_multiply(quaternion_conjugate(q_body), q_finger),
-                                             rotation_matrix(q_body).T @ normal, rotation_matrix(q_finger).T @ normal)
+                patch = self.patches[key] = (quat_multiply(quat_conjugate(q_body), q_finger), r_body.T @ normal,
+                                             r_finger.T @ normal)
             drive = self.drives.get(key)
             if drive is None:
                 drive = self.drives[key] = physx.PhysxDriveComponent(body)
@@ -225,8 +209,7 @@ class FingerTorsion:
             drive.set_pose_in_parent(finger.entity_pose.inv() * frame)
             drive.set_pose_in_child(body.entity_pose.inv() * frame)
             drive.set_drive_target(sapien.Pose(q=[math.cos(angle / 2.0), math.sin(angle / 2.0), 0.0, 0.0]))
-            stiffness = STEP_FRACTION / (1.0 - STEP_FRACTION) * TWIST_DAMPING / self.dt
-            drive.set_drive_property_twist(stiffness, TWIST_DAMPING, force_limit=bound)
+            drive.set_drive_property_twist(self.stiffness, TWIST_DAMPING, force_limit=bound)
             active.add(key)
         for key in [k for k in self.drives if k not in active]:  # contacts that ended: their drives go
             drive = self.drives.pop(key)
