@@ -65,6 +65,8 @@ def push_lying_can(env, reference: dict) -> dict:
             pusher.entity.set_pose(sapien.Pose(path_start + velocity * step * dt))
             pusher.set_linear_velocity(velocity)
             pusher.set_angular_velocity(np.zeros(3))
+            if unwrapped.slide_friction is not None:  # what the env does before each of its physics steps
+                unwrapped.slide_friction.update()
             unwrapped.scene.px.step()
         end = np.array(can.entity.pose.p, dtype=np.float64)
         yaw = (axis_yaw_deg(can.entity.pose.q) - start_yaw + 180.0) % 360.0 - 180.0

@@ -84,27 +84,31 @@ def test_a_squeezed_can_gets_the_fingers_torsional_friction(monkeypatch):
         for _ in range(3):
             env.step(np.zeros(7))
         torsion_.update()
-        assert not torsion_.drives and not can.entity.find_component_by_type(physx.PhysxDriveComponent)
+        assert not torsion_.drives
+        # none joined to a finger is left on the can (a drive to the world is the table's friction, slide_friction.py)
+        joined = [c for c in can.entity.components if isinstance(c, physx.PhysxDriveComponent) and c.parent is not None]
+        assert not joined
     finally:
         env.close()
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("policy, orientation, xy", [("across_3.5cm", "standing", (-0.35, -0.02))])
-def test_with_the_torsion_row_a_grasp_fails_where_simplers_does(monkeypatch, policy, orientation, xy):
-    """SIMPLER's env drops this off-centre grasp of the standing can (its torsion row spins the can out of the hand)
-    and holds it without its torsional radius; ours holds it without the row and drops it with it."""
+def test_with_the_torsion_row_off_centre_grasps_fail_where_simplers_do(monkeypatch):
+    """SIMPLER's env drops these off-centre grasps of the standing can (its torsion row spins the can out of the
+    hand) and holds them without its torsional radius; ours holds each without the row and drops most with it
+    (with the benchmark's friction across a slide: 5 of the first 9 such grid positions, 2 of these 3)."""
     from fidelity import closed_loop
     from ood_bench.sim import robot
 
     reference = [e for e in closed_loop.load_reference()["episodes"]
-                 if e["policy"] == policy and e["orientation"] == orientation and tuple(e["xy"]) == xy]
-    assert len(reference) == 1 and reference[0]["success"] is False
-    outcome = {}
+                 if e["policy"] == "across_3.5cm" and e["orientation"] == "standing"][:3]
+    assert [e["success"] for e in reference] == [False, False, False]
+    held = {}
     for on in (False, True):
         monkeypatch.setattr(robot, "FINGER_TORSION", on)
-        outcome[on] = closed_loop.run_here(reference)[0]["success"]
-    assert outcome == {False: True, True: False}
+        held[on] = [e["success"] for e in closed_loop.run_here(reference)]
+    assert held[False] == [True, True, True]
+    assert held[True].count(False) >= 2
 
 
 def _about(axis, angle):

@@ -41,8 +41,10 @@ from .contacts import target_contacts
 from .handles import rigid_body, sapien_object
 from .metrics import PickProgress, is_grasped
 from .robot import CAMERA_SIZE, CAMERA_UID, CONTROL_MODE, FINGER_LINKS, GRIPPER_BODY_LINKS, PARKED_POSE, agent_uid
+from .slide_friction import SlideFriction
 
 PROTOCOL = protocol.default()  # the default sim and control frequency (scenes/suites.yaml)
+SLIDE_FRICTION = True  # PhysX 4.1's friction across a slide on the table (slide_friction.py; fidelity page, fix 8)
 
 
 def _pose7(pose: sapien.Pose) -> np.ndarray:
@@ -236,6 +238,11 @@ class PickEnv(BaseEnv):
         self._footprints = footprints.ObjectFootprints({a.name: footprints.collision_points(rigid_body(a))
                                                         for a in [self.target] + self.distractor_actors})
         scene.ignore_fixed_pairs([self.table, self.ground], self.agent.fixed_links())
+        self.slide_friction = SlideFriction.for_scene(self.scene.px, self.sim_config) if SLIDE_FRICTION else None
+
+    def _before_simulation_step(self):
+        if self.slide_friction is not None:
+            self.slide_friction.update()
 
     def _initialize_episode(self, env_idx, options: dict):
         spec = self._episode
@@ -289,14 +296,12 @@ class PickEnv(BaseEnv):
 
     # ------------------------------------------------------------------ observation
     def privileged_state(self) -> dict:
-        """Simulator state for the scripted policy and for tests (numpy, robot-base frame where noted).
-
-        Besides the TCP and the target pose: the open gripper (``open_gripper_hulls_at_tcp``: the vertices of each of
-        its links' convex collision shapes in the TCP frame, S x M x 3, taken at the initial qpos) and where the
-        objects are (``target_footprint_at_base`` and, N x ..., ``obstacle_footprints_at_base``: plan-view polygons,
+        """Simulator state for the scripted policy and for tests (numpy, robot-base frame where noted). Besides the
+        TCP and the target pose: the open gripper (``open_gripper_hulls_at_tcp``: the vertices of each of its links'
+        convex collision shapes in the TCP frame, S x M x 3, at the initial qpos) and where the objects are
+        (``target_footprint_at_base`` and, N x ..., ``obstacle_footprints_at_base``: plan-view polygons,
         ``*_z_range_at_base``: [bottom, top]; ``ood_bench/sim/footprints.py``). The obstacles are every other object,
-        none without distractors; their count varies between episodes, so they stay out of ``obs["extra"]``.
-        """
+        none without distractors; their count varies between episodes, so they stay out of ``obs["extra"]``."""
         base = self.agent.base_pose()
         target_pose = self.target.pose.sp
         to_base = base.inv().to_transformation_matrix()
@@ -338,11 +343,8 @@ class PickEnv(BaseEnv):
                                                    self._keep_ids, self._overlay))
 
     def render_rgb_array(self, camera_name: str | None = None) -> torch.Tensor:
-        """The overhead frame as the policy sees it, green-screened: uint8 (1, 512, 640, 3).
-
-        What ``render_mode="rgb_array"`` returns (and so what ManiSkill's ``RecordEpisode`` records by
-        default): the env has no separate human render camera, a person looks where the policy looks.
-        """
+        """The overhead frame as the policy sees it, green-screened: uint8 (1, 512, 640, 3); what ManiSkill's
+        ``RecordEpisode`` records by default (no human render camera: a person looks where the policy looks)."""
         return self.overhead_frame()[0]
 
     def overhead_frame(self) -> tuple[torch.Tensor, np.ndarray]:

@@ -44,15 +44,8 @@ import sapien
 from sapien import physx
 
 from ..benchmark.rotations import quat_conjugate, quat_multiply, quat_to_matrix
+from .physx41 import CORRELATION_DISTANCE, SAME_NORMAL, STEP_FRACTION
 
-# PhysX 4.1's default PxSceneDesc::frictionCorrelationDistance (SAPIEN 2 keeps it): a patch whose contacts lie
-# farther apart than this gets a second anchor there and no torsional friction
-CORRELATION_DISTANCE = 0.025
-# PhysX 4.1's PXC_SAME_NORMAL: a friction patch is kept while its normal, held in both bodies, stays this close
-SAME_NORMAL = 0.999
-# PhysX 4.1's friction bias: a friction row removes its error at 0.8 / dt, over one TGS step 1 - exp(-0.8) of it
-FRICTION_BIAS = 0.8
-STEP_FRACTION = 1.0 - math.exp(-FRICTION_BIAS)
 # the twist spring's damping (force mode): stiff enough that only its bound limits it
 TWIST_DAMPING = 1e5
 
