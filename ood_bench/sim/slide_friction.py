@@ -25,6 +25,7 @@ import numpy as np
 import sapien
 from sapien import physx
 
+from .contacts import as_patch
 from .physx41 import CORRELATION_DISTANCE, SLIDE_SPEED
 
 # the drive's damping (force mode): stiff enough that only its bounds limit it
@@ -118,26 +119,16 @@ class SlideFriction:
                 continue
             if id(body) not in moving:
                 continue
-            points = contact.points
-            if not points:
+            patch = as_patch(contact, body)
+            if patch is None:
                 continue
-            impulses = np.array([p.impulse for p in points], dtype=np.float64)
-            normal_impulse = float(np.sqrt((impulses * impulses).sum(axis=1)).sum())
-            if normal_impulse <= 0.0:
-                continue
-            normal = impulses.sum(axis=0)
-            normal /= np.linalg.norm(normal)
-            positions = np.array([p.position for p in points], dtype=np.float64)
-            centre = positions.mean(axis=0)
-            if np.dot(normal, (body.entity_pose * body.cmass_local_pose).p - centre) < 0.0:
-                normal = -normal  # from the static body into the free one
-            across = across_direction(normal, np.asarray(body.linear_velocity, dtype=np.float64))
+            across = across_direction(patch.normal, np.asarray(body.linear_velocity, dtype=np.float64))
             if across is None:
                 continue
-            shapes = contact.shapes
-            mu = 0.5 * (shapes[0].physical_material.static_friction + shapes[1].physical_material.static_friction)
-            along, about = across_bounds(mu * normal_impulse, friction_anchors(positions), centre, normal, across)
-            yield body, ground, normal, centre, across, along, about
+            anchors = friction_anchors(patch.positions)
+            along, about = across_bounds(patch.static_friction * patch.normal_impulse, anchors, patch.centre,
+                                         patch.normal, across)
+            yield body, ground, patch.normal, patch.centre, across, along, about
 
     def update(self) -> None:
         engaged = set()

@@ -44,6 +44,7 @@ import sapien
 from sapien import physx
 
 from ..benchmark.rotations import quat_conjugate, quat_multiply, quat_to_matrix
+from .contacts import as_patch
 from .physx41 import CORRELATION_DISTANCE, SAME_NORMAL, STEP_FRACTION
 
 # the twist spring's damping (force mode): stiff enough that only its bound limits it
@@ -152,29 +153,17 @@ class FingerTorsion:
                 continue
             if not isinstance(body, physx.PhysxRigidDynamicComponent) or body.kinematic:
                 continue
-            points = contact.points
-            if not points:
+            patch = as_patch(contact, body)
+            if patch is None or not single_anchor(patch.positions):
                 continue
-            impulses = np.array([p.impulse for p in points], dtype=np.float64)
-            normal_impulse = float(np.sqrt((impulses * impulses).sum(axis=1)).sum())
-            positions = np.array([p.position for p in points], dtype=np.float64)
-            if normal_impulse <= 0.0 or not single_anchor(positions):
-                continue
-            finger_shape, body_shape = contact.shapes[side], contact.shapes[1 - side]
-            mu = 0.5 * (finger_shape.physical_material.static_friction + body_shape.physical_material.static_friction)
+            body_shape = contact.shapes[1 - side]
             radius, min_radius = self.radii[id(finger)]
-            penetration = -min(p.separation for p in points)
+            penetration = -min(p.separation for p in contact.points)
             r = torsional_radius(max(radius, body_shape.patch_radius), max(min_radius, body_shape.min_patch_radius),
                                  penetration)
             if r <= 0.0:
                 continue
-            centre = positions.mean(axis=0)
-            normal = impulses.sum(axis=0)
-            normal /= np.linalg.norm(normal)
-            # into the body: a convex body's centre of mass lies on the inner side of every contact plane
-            if np.dot(normal, (body.entity_pose * body.cmass_local_pose).p - centre) < 0.0:
-                normal = -normal
-            yield finger, body, normal, centre, mu * normal_impulse * r
+            yield finger, body, patch.normal, patch.centre, patch.static_friction * patch.normal_impulse * r
 
     def update(self) -> None:
         active = set()
