@@ -11,7 +11,7 @@ rows more than 2 of 25 apart (issue 22's acceptance).
 
     .venv/bin/python -m fidelity.closed_loop [--policies NAME ...] [--orientations ...] [--limit N] [--every K]
                                              [--reference FILE] [--save FILE | --ours FILE] [--json]
-                                             [--finger-torsion]
+                                             [--finger-torsion] [--slide-friction]
 
 ``--limit N`` runs the first N grid positions of each (policy, orientation) only (the figures are then over
 those episodes). The full run is 75 episodes per policy (about 5-15 s each on one core); ``--save FILE`` keeps our
@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fidelity import agreement
+from fidelity import agreement, emulations
 from fidelity.policy_family import BY_NAME, FAMILY, GraspPolicy, run_episode
 
 REFERENCE = Path(__file__).resolve().parent.parent / "tests" / "data" / "simpler_closed_loop.json"
@@ -146,13 +146,9 @@ def main(argv=None) -> int:
     parser.add_argument("--save", type=Path, default=None, help="write our outcomes to FILE as they come")
     parser.add_argument("--ours", type=Path, default=None, help="compare the outcomes --save wrote instead of running")
     parser.add_argument("--json", action="store_true", help="one JSON object: the summary and every episode")
-    parser.add_argument("--finger-torsion", action="store_true",
-                        help="with SIMPLER's torsional friction at the fingers (docs: fidelity page, fix 7)")
+    emulations.add_flags(parser)
     args = parser.parse_args(argv)
-    if args.finger_torsion:
-        from ood_bench.sim import robot
-
-        robot.FINGER_TORSION = True
+    emulations.apply(args)
     try:
         reference = select(load_reference(args.reference)["episodes"], args.policies, args.orientations, args.limit,
                            max(args.every, 1))

@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from ood_bench.benchmark.rotations import quat_angle
+from fidelity import emulations
 
 # SIMPLER's orientation flags -> our orientation names
 SIMPLER_ORIENTATIONS = {"lr_switch": "horizontal", "laid_vertically": "vertical", "upright": "standing"}
@@ -267,13 +268,9 @@ def main(argv=None) -> int:
     parser.add_argument("--no-probes", action="store_true", help="skip the closing-on-nothing probes")
     parser.add_argument("--no-holds", action="store_true", help="skip the grasp-lift-hold sequences (validation set)")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
-    parser.add_argument("--finger-torsion", action="store_true",
-                        help="with SIMPLER's torsional friction at the fingers (docs: fidelity page, fix 7)")
+    emulations.add_flags(parser)
     args = parser.parse_args(argv)
-    if args.finger_torsion:
-        from ood_bench.sim import robot
-
-        robot.FINGER_TORSION = True
+    emulations.apply(args)
     if args.limit is not None and args.limit < 1:
         parser.error("--limit must be at least 1")
     try:

@@ -4,8 +4,9 @@
 axis, SIMPLER's can slides straight on; in PhysX 5.3's TGS solver, which this project runs as SIMPLER does, it
 turns and slides sideways, because that solver clamps the two friction directions of an anchor together (a
 circle) where PhysX 4.1 and PhysX 5.3's PGS solver clamp each direction on its own (docs: fidelity page, fix 8).
-The PGS run proves the cause; the benchmark's TGS run with PhysX 4.1's rows across the slide brought back
-(``ood_bench/sim/slide_friction.py``) is checked against SIMPLER's, and the bare TGS run is the expected failure.
+The PGS run proves the cause; the TGS run with PhysX 4.1's rows across the slide brought back
+(``ood_bench/sim/slide_friction.py``, not yet the default) is checked against SIMPLER's, and the bare TGS run
+(the benchmark's) is the expected failure.
 """
 
 from __future__ import annotations
@@ -55,17 +56,17 @@ def test_pushed_can_moves_as_simplers_with_per_direction_friction():
 
 
 @pytest.mark.slow
-def test_pushed_can_moves_as_simplers_with_the_rows_across_the_slide():
+def test_pushed_can_moves_as_simplers_with_the_rows_across_the_slide(monkeypatch):
+    from ood_bench.sim import env as env_module
+
+    monkeypatch.setattr(env_module, "SLIDE_FRICTION", True)
     assert_moves_as_simplers(_push(), sideways_mm=EMULATED_SIDEWAYS_MM)
 
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="PhysX 5.3 TGS clamps an anchor's two friction directions together; "
                                         "SIMPLER's PhysX 4.1 clamps each alone (docs/fidelity.md, fix 8)")
-def test_pushed_can_moves_as_simplers_in_bare_tgs(monkeypatch):
-    from ood_bench.sim import env as env_module
-
-    monkeypatch.setattr(env_module, "SLIDE_FRICTION", False)
+def test_pushed_can_moves_as_simplers_in_bare_tgs():
     assert_moves_as_simplers(_push(), sideways_mm=EMULATED_SIDEWAYS_MM)
 
 

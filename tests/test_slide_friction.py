@@ -40,6 +40,13 @@ def test_bounds_are_mu_n_per_anchor_and_the_anchors_lever_arms():
     assert about == pytest.approx(0.3 * 2 * 0.048)  # each anchor's row across t1, at its arm about the normal
 
 
+@pytest.fixture
+def slide_friction_on(monkeypatch):
+    from ood_bench.sim import env as env_module
+
+    monkeypatch.setattr(env_module, "SLIDE_FRICTION", True)
+
+
 def _env(**kwargs):
     from ood_bench.sim.env import PickEnv
 
@@ -47,7 +54,7 @@ def _env(**kwargs):
 
 
 @pytest.mark.slow
-def test_a_sliding_can_gets_drives_across_its_slide_and_they_go_slack_at_rest():
+def test_a_sliding_can_gets_drives_across_its_slide_and_they_go_slack_at_rest(slide_friction_on):
     from ood_bench.benchmark.episode import coke_can_episode
     from ood_bench.sim.handles import rigid_body
 
@@ -73,7 +80,7 @@ def test_a_sliding_can_gets_drives_across_its_slide_and_they_go_slack_at_rest():
 
 
 @pytest.mark.slow
-def test_the_pgs_solver_gets_no_drives():
+def test_the_pgs_solver_gets_no_drives(slide_friction_on):
     env = _env(sim_config=dict(scene_config=dict(enable_tgs=False)))
     try:
         env.reset()
@@ -83,10 +90,7 @@ def test_the_pgs_solver_gets_no_drives():
 
 
 @pytest.mark.slow
-def test_switched_off_nothing_is_added(monkeypatch):
-    from ood_bench.sim import env as env_module
-
-    monkeypatch.setattr(env_module, "SLIDE_FRICTION", False)
+def test_switched_off_nothing_is_added():
     env = _env()
     try:
         env.reset()
@@ -95,7 +99,7 @@ def test_switched_off_nothing_is_added(monkeypatch):
         env.close()
 
 
-def test_the_emulation_is_the_default():
+def test_the_emulation_is_off_by_default():
     from ood_bench.sim import env as env_module
 
-    assert env_module.SLIDE_FRICTION is True
+    assert env_module.SLIDE_FRICTION is False  # measured, not yet the benchmark's physics (fidelity page, fix 8)

@@ -95,8 +95,7 @@ def test_a_squeezed_can_gets_the_fingers_torsional_friction(monkeypatch):
 @pytest.mark.slow
 def test_with_the_torsion_row_off_centre_grasps_fail_where_simplers_do(monkeypatch):
     """SIMPLER's env drops these off-centre grasps of the standing can (its torsion row spins the can out of the
-    hand) and holds them without its torsional radius; ours holds each without the row and drops most with it
-    (with the benchmark's friction across a slide: 5 of the first 9 such grid positions, 2 of these 3)."""
+    hand) and holds them without its torsional radius; ours holds each without the row and drops most with it."""
     from fidelity import closed_loop
     from ood_bench.sim import robot
 

@@ -44,7 +44,7 @@ from .robot import CAMERA_SIZE, CAMERA_UID, CONTROL_MODE, FINGER_LINKS, GRIPPER_
 from .slide_friction import SlideFriction
 
 PROTOCOL = protocol.default()  # the default sim and control frequency (scenes/suites.yaml)
-SLIDE_FRICTION = True  # PhysX 4.1's friction across a slide on the table (slide_friction.py; fidelity page, fix 8)
+SLIDE_FRICTION = False  # PhysX 4.1's friction across a slide on the table (slide_friction.py; fidelity page, fix 8)
 
 
 def _pose7(pose: sapien.Pose) -> np.ndarray:

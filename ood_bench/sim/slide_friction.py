@@ -16,7 +16,8 @@ anchor, as PhysX 4.1's rows are) and its turn about the contact normal (bounded 
 lever arm across ``t1``: a patch's two anchors resist a turn with their ``t1`` rows). The anchors are PhysX 4.1's
 (``friction_anchors``). Below the threshold PhysX 4.1 fixes the directions and a body at rest keeps its static
 friction in both engines, so nothing is added. A drive to the world blocks no contact; it stays on its body and
-is slackened when the slide ends.
+is slackened when the slide ends. Measured, not yet the benchmark's physics (``SLIDE_FRICTION`` in ``env.py``): it
+brings the vertical can's open-loop replays to SIMPLER's and loses off-centre horizontal grasps closed loop.
 """
 
 from __future__ import annotations
