@@ -19,14 +19,12 @@ target first, then each distractor in turn). Each episode's output also holds th
 
 from __future__ import annotations
 
-import json
 import sys
-import time
-from pathlib import Path
 
 import numpy as np
 
 from fidelity.policy_family import GraspPolicy
+from fidelity.simpler import batch
 from fidelity.simpler.closed_loop import CONTROL_MODE, ROBOT_INIT, lower_table_to_0870, read_state
 
 
@@ -91,25 +89,16 @@ def episode(env, request: dict) -> dict:
 
 
 def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    if len(argv) != 2:
-        print(__doc__, file=sys.stderr)
-        return 2
-    request = json.loads(Path(argv[0]).read_text())
-    envs, out = {}, []
-    started = time.perf_counter()
-    for item in request["episodes"]:
-        key = (item["target"], bool(item.get("distractors")))
-        if key not in envs:
-            envs[key] = make_env(item["target"], request["asset_root"], request["model_json"], distractors=key[1])
-        out.append(episode(envs[key], item))
+    def describe(item, output):
         name = item.get("episode_id", item["target"])
-        print(f"{name:<28} {item['policy']:<14} {item['xy']} success={out[-1]['success']} "
-              f"({time.perf_counter() - started:.0f} s)", flush=True)
-    Path(argv[1]).write_text(json.dumps(dict(episodes=out), separators=(",", ":")) + "\n")
-    for env in envs.values():
-        env.close()
-    return 0
+        return f"{name:<28} {item['policy']:<14} {item['xy']} success={output['success']}"
+
+    return batch.run(sys.argv[1:] if argv is None else argv, __doc__,
+                     key_of=lambda item: (item["target"], bool(item.get("distractors"))),
+                     make_env=lambda item, request: make_env(item["target"], request["asset_root"],
+                                                             request["model_json"],
+                                                             distractors=bool(item.get("distractors"))),
+                     episode=episode, describe=describe)
 
 
 if __name__ == "__main__":

@@ -144,6 +144,11 @@ class _PlannedJointController(BaseController):
     def sensed_qvel(self) -> np.ndarray:
         return np.asarray(self._px.get_qvel(), dtype=np.float64)[self._qidx]
 
+    @property
+    def last_drive_targets(self) -> np.ndarray:
+        """The position targets last given to the drives, before the engine's clamp (as SAPIEN 2 reports them)."""
+        return self._last_drive_targets.copy()
+
     def reset(self):
         qpos = self.sensed_qpos
         self._engine_targets = self._engine_velocity_targets = None  # what the drives were last given
@@ -281,7 +286,12 @@ class GripperDeltaTargetPlannerController(_PlannedJointController):
       plan keeps closing) where SAPIEN 3 reports about -1 rad/s (a plan from it opens the gripper mid-grasp)
       and the true velocity is about 0 (a plan from it squeezes too little to lift); the port starts from
       the previous plan's velocity at the end of the last control step (+0.6 to +1 rad/s), which
-      reproduces SIMPLER's grasps (``fidelity.replay``, README "What is matched to SIMPLER").
+      reproduces SIMPLER's coke-can grasps (``fidelity.replay``, README "What is matched to SIMPLER"). On
+      the heavier YCB targets SAPIEN 2 reports 0.2-0.5 rad/s there (PhysX 4.1's solver residual, which scales
+      with the object's mass), so SIMPLER squeezes them about half as hard (``fidelity.squeeze``).
+
+    ``pressing_velocity``, when set, replaces that start while a finger presses an object: a callable returning
+    one velocity per finger joint (``fidelity.squeeze`` replays SIMPLER's reported ones through it).
     """
 
     config: "GripperDeltaTargetPlannerConfig"
@@ -292,6 +302,7 @@ class GripperDeltaTargetPlannerController(_PlannedJointController):
         self._finger_bodies = {id(link) for link in links if link.name.endswith(tuple(config.finger_links))}
         self._robot_bodies = {id(link) for link in links}
         self._qpos_before_substep = None
+        self.pressing_velocity = None
 
     def _initialize_action_space(self):
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
@@ -337,7 +348,11 @@ class GripperDeltaTargetPlannerController(_PlannedJointController):
         self._target_qpos = target
         last = self._last_plan_end()
         pressing = last is not None and self.fingers_touch_object()
-        self._plan(self.sensed_qpos, last[1] if pressing else self.finger_velocity())
+        if pressing:
+            start = last[1] if self.pressing_velocity is None else np.asarray(self.pressing_velocity(), dtype=float)
+        else:
+            start = self.finger_velocity()
+        self._plan(self.sensed_qpos, start)
         self._substeps_left = self._sim_steps
 
 
