@@ -37,7 +37,7 @@ SIDES = ("left", "right")
 
 def requests() -> list[dict]:
     """Every reference coke-can replay (``<orientation>/<k>``) and OOD single-suite grasp
-    (``<target>/<policy>/<k>``)."""
+    (``<target>/<policy>/<k>``, with SIMPLER's closed-loop success label)."""
     from fidelity import ood_grasps, replay
 
     out = []
@@ -47,7 +47,7 @@ def requests() -> list[dict]:
                 for k, ep in enumerate(episodes)]
     for k, ep in enumerate(json.loads(ood_grasps.REFERENCE.read_text())["episodes"]):
         out.append(dict(name=f"{ep['target']}/{ep['policy']}/{k:02d}", target=ep["target"], xy=ep["xy"],
-                        quat=ep["quat"], actions=ep["actions"]))
+                        quat=ep["quat"], actions=ep["actions"], simpler_success=ep["success"]))
     return out
 
 
@@ -208,8 +208,6 @@ def main(argv=None) -> int:
         asked = [r for r in asked if "target" in r]
     elif args.only == "coke":
         asked = [r for r in asked if "orientation" in r]
-    simpler_success = {f"{ep['target']}/{ep['policy']}/{k:02d}": ep["success"] for k, ep in enumerate(
-        json.loads((ROOT / "tests" / "data" / "simpler_ood_grasps.json").read_text())["episodes"])}
     env, ours = PickEnv(obs_mode="none"), {}
     try:
         for request in asked:
@@ -218,8 +216,8 @@ def main(argv=None) -> int:
     finally:
         env.close()
     rows = squeeze_by_object(recorded, ours)
-    labels = {name: dict(ours=o["success"], simpler=simpler_success[name]) for name, o in ours.items()
-              if name in simpler_success}
+    labels = {r["name"]: dict(ours=ours[r["name"]]["success"], simpler=r["simpler_success"]) for r in asked
+              if "simpler_success" in r}
     same = sum(v["ours"] == v["simpler"] for v in labels.values())
     if args.json:
         print(json.dumps(dict(squeeze=rows, labels=labels, same_label=same)))
