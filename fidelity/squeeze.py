@@ -16,6 +16,8 @@ velocities instead (a diagnostic: it needs SIMPLER's recording, so it is no emul
     python -m fidelity.squeeze [--only coke|ood] [--json]
     python -m fidelity.squeeze --simpler-velocity [--json]
     python -m fidelity.squeeze record --simpler-python PYTHON      # SIMPLER's side again (docs: fidelity page)
+    python -m fidelity.squeeze record --simpler-python PYTHON --solver-iterations 100 --out OTHER.json
+    python -m fidelity.squeeze --reference OTHER.json [--solver-iterations 100]   # against it (this env at 100 too)
 """
 
 from __future__ import annotations
@@ -55,7 +57,9 @@ def group_of(name: str) -> str:
     return name.split("/")[0]
 
 
-def record(simpler_python: str, out: Path | None = None) -> Path:
+def record(simpler_python: str, out: Path | None = None, solver: dict | None = None) -> Path:
+    """SIMPLER's side, into ``out``; ``solver`` (e.g. ``{"solver_iterations": 100}``) builds SIMPLER's scenes with
+    other settings than its own (25 position and 1 velocity iteration)."""
     from fidelity import ood_grasps
 
     out = out or REFERENCE
@@ -64,7 +68,8 @@ def record(simpler_python: str, out: Path | None = None) -> Path:
         folder = Path(tmp)
         model_json = ood_grasps.write_simpler_assets(folder, sorted({r["target"] for r in asked if "target" in r}))
         request = folder / "request.json"
-        request.write_text(json.dumps(dict(asset_root=str(folder), model_json=str(model_json), episodes=asked)))
+        request.write_text(json.dumps(dict(asset_root=str(folder), model_json=str(model_json), episodes=asked,
+                                           solver=solver or {})))
         env = {**os.environ, "PYTHONPATH": str(ROOT)}
         harness = [simpler_python, "-m", "fidelity.simpler.gripper_states", str(request), str(folder / "out.json")]
         subprocess.run(harness, check=True, env=env, cwd=ROOT)
@@ -74,6 +79,9 @@ def record(simpler_python: str, out: Path | None = None) -> Path:
                     "(left, right): joint position q, reported velocity v, drive target and velocity target, the "
                     "object's normal impulse on the finger's links over the step (N s), SIMPLER's is_grasped; "
                     "recorded by python -m fidelity.squeeze record")
+    if solver:
+        data["note"] += f"; SIMPLER's scene built with {solver} instead of its own solver settings"
+        data["solver"] = solver
     Path(out).write_text(json.dumps(data, separators=(",", ":")) + "\n")
     return Path(out)
 
@@ -169,6 +177,15 @@ def squeeze_by_object(recorded: dict, ours: dict) -> list[dict]:
     return rows
 
 
+def held_as_recorded(recorded: dict, ours: dict) -> dict:
+    """Per object: (replays whose object is held at the last step here exactly when it is in the recording, replays)."""
+    out: dict = {}
+    for name, replayed in ours.items():
+        n_same, n = out.get(group_of(name), (0, 0))
+        out[group_of(name)] = (n_same + (replayed["held_at_end"] == recorded[name][-1]["grasped"]), n + 1)
+    return out
+
+
 def print_squeeze(rows: list[dict]) -> None:
     print(f"{'object':<16} {'samples':>7} {'lead SIMPLER':>12} {'ours':>6} {'impulse SIMPLER':>15} {'ours':>6} "
           f"{'ratio':>6} {'SIMPLER v':>9}")
@@ -181,48 +198,82 @@ def print_squeeze(rows: list[dict]) -> None:
           "velocity SIMPLER's controller plans the next step from (rad/s, clipped to 1 there)")
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def _parser():
+    from ood_bench.cli.common import Parser  # a bad argument is one line, exit status 2
+
+    parser = Parser(prog="fidelity.squeeze", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command")
     rec = sub.add_parser("record", help="replay the episodes in SIMPLER's env and keep its gripper states")
     rec.add_argument("--simpler-python", required=True)
     rec.add_argument("--out", type=Path, default=None, help=f"default: {REFERENCE.relative_to(ROOT)}")
+    rec.add_argument("--solver-iterations", type=int, default=None, help="SIMPLER's position iterations (its own: 25)")
+    rec.add_argument("--solver-velocity-iterations", type=int, default=None, help="its velocity iterations (own: 1)")
     parser.add_argument("--reference", type=Path, default=None, help=f"default: {REFERENCE.relative_to(ROOT)}")
     parser.add_argument("--only", choices=("coke", "ood"), default=None)
     parser.add_argument("--simpler-velocity", action="store_true",
                         help="replay the OOD grasps with SIMPLER's reported velocities for the pressing fingers' plans")
+    parser.add_argument("--solver-iterations", type=int, default=None,
+                        help="this env's position iterations for the replays (its own: 25)")
     parser.add_argument("--json", action="store_true")
+    return parser
+
+
+def _record(parser, args) -> int:
+    solver = {name: value for name, value in (("solver_iterations", args.solver_iterations),
+                                              ("solver_velocity_iterations", args.solver_velocity_iterations))
+              if value is not None}
+    if any(value < 1 for value in solver.values()):
+        parser.error("solver iterations must be at least 1")
+    if solver and args.out is None:
+        parser.error("--out is needed with other solver settings (the default recording is SIMPLER's own)")
+    print(record(args.simpler_python, args.out, solver))
+    return 0
+
+
+def _replay_all(asked: list[dict], recorded: dict, simpler_velocity: bool, solver_iterations: int | None) -> dict:
+    from ood_bench.sim.env import PickEnv
+
+    solver = {} if solver_iterations is None else dict(
+        sim_config=dict(scene_config=dict(solver_position_iterations=solver_iterations)))
+    env, ours = PickEnv(obs_mode="none", **solver), {}
+    try:
+        for request in asked:
+            theirs = recorded[request["name"]] if simpler_velocity else None
+            ours[request["name"]] = replay_here(env, request, theirs)
+    finally:
+        env.close()
+    return ours
+
+
+def main(argv=None) -> int:
+    parser = _parser()
     args = parser.parse_args(argv)
     if args.command == "record":
-        print(record(args.simpler_python, args.out))
-        return 0
+        return _record(parser, args)
+    if args.solver_iterations is not None and args.solver_iterations < 1:
+        parser.error("solver iterations must be at least 1")
     try:
         recorded = load(args.reference)
     except (OSError, KeyError, ValueError) as error:
         print(f"fidelity.squeeze: cannot read the recording: {error}", file=sys.stderr)
         return 2
-    from ood_bench.sim.env import PickEnv
-
     asked = [r for r in requests() if r["name"] in recorded]
     if args.simpler_velocity or args.only == "ood":
         asked = [r for r in asked if "target" in r]
     elif args.only == "coke":
         asked = [r for r in asked if "orientation" in r]
-    env, ours = PickEnv(obs_mode="none"), {}
-    try:
-        for request in asked:
-            theirs = recorded[request["name"]] if args.simpler_velocity else None
-            ours[request["name"]] = replay_here(env, request, theirs)
-    finally:
-        env.close()
+    ours = _replay_all(asked, recorded, args.simpler_velocity, args.solver_iterations)
     rows = squeeze_by_object(recorded, ours)
     labels = {r["name"]: dict(ours=ours[r["name"]]["success"], simpler=r["simpler_success"]) for r in asked
               if "simpler_success" in r}
     same = sum(v["ours"] == v["simpler"] for v in labels.values())
+    held = held_as_recorded(recorded, ours)
     if args.json:
-        print(json.dumps(dict(squeeze=rows, labels=labels, same_label=same)))
+        print(json.dumps(dict(squeeze=rows, labels=labels, same_label=same, held_as_recorded=held)))
         return 0
     print_squeeze(rows)
+    print("held at the end as in the recording: "
+          + ", ".join(f"{group} {n_same}/{n}" for group, (n_same, n) in held.items()))
     if labels:
         print(f"OOD grasps: {same} of {len(labels)} success labels the same as SIMPLER's"
               + (" (plans from SIMPLER's reported finger velocities)" if args.simpler_velocity else ""))

@@ -8,6 +8,7 @@ can grasped 1.5 cm off its axis slips out as in SIMPLER's env.
 """
 
 import json
+import sys
 
 import numpy as np
 import pytest
@@ -47,6 +48,33 @@ def test_the_squeeze_is_compared_over_the_steps_both_envs_grasp():
     assert row["simpler_velocity"] == pytest.approx(0.3)
 
 
+def test_recording_at_other_solver_settings_asks_simplers_side_for_them(tmp_path):
+    # a stand-in for SIMPLER's python (called as PYTHON -m MODULE REQUEST OUT): answers with what it was asked for
+    answer = tmp_path / "answer.py"
+    answer.write_text("import json, sys\n"
+                      "asked = json.load(open(sys.argv[-2]))\n"
+                      "answer = dict(episodes=[], asked=asked['solver'], n=len(asked['episodes']))\n"
+                      "json.dump(answer, open(sys.argv[-1], 'w'))\n")
+    fake = tmp_path / "simpler-python"
+    fake.write_text(f'#!/bin/sh\nexec {sys.executable} {answer} "$@"\n')
+    fake.chmod(0o755)
+    out = squeeze.record(str(fake), tmp_path / "other.json", {"solver_iterations": 100})
+    data = json.loads(out.read_text())
+    assert data["asked"] == data["solver"] == {"solver_iterations": 100}
+    assert data["n"] == len(squeeze.requests()) and "solver_iterations" in data["note"]
+
+
+@pytest.mark.parametrize("argv", [
+    ["record", "--simpler-python", "python", "--solver-iterations", "0", "--out", "x.json"],
+    ["record", "--simpler-python", "python", "--solver-iterations", "100"],  # would overwrite SIMPLER's own recording
+    ["--solver-iterations", "0"],
+])
+def test_bad_solver_settings_are_one_line_and_exit_status_2(argv, capsys):
+    with pytest.raises(SystemExit) as stop:
+        squeeze.main(argv)
+    assert stop.value.code == 2 and len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
 def _replayed(names, simpler_velocity=False):
     from ood_bench.sim.env import PickEnv
 
@@ -84,3 +112,9 @@ def test_with_simplers_finger_velocity_the_soup_can_grasped_off_its_axis_slips_a
     assert not json.loads(ood_grasps.REFERENCE.read_text())["episodes"][37]["success"]
     assert _replayed([name])[name]["success"]  # the port's own plan start: held and lifted
     assert not _replayed([name], simpler_velocity=True)[name]["success"]
+
+
+def test_held_at_the_end_is_counted_per_object_against_the_recording():
+    recorded = {"can/x/00": [dict(grasped=True)], "can/x/01": [dict(grasped=False)], "pear/y/02": [dict(grasped=True)]}
+    ours = {"can/x/00": dict(held_at_end=True), "can/x/01": dict(held_at_end=True), "pear/y/02": dict(held_at_end=True)}
+    assert squeeze.held_as_recorded(recorded, ours) == {"can": (1, 2), "pear": (1, 1)}

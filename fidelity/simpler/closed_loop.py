@@ -6,7 +6,8 @@ repository. SAPIEN 2 needs a Vulkan device even to simulate; without a GPU see
 ``docs/fidelity.md`` (the lavapipe layer). From the repository root:
 
     MS2_REAL2SIM_ASSET_DIR=.../ManiSkill2_real2sim/data PYTHONPATH=. SIMPLER_PYTHON -m fidelity.simpler.closed_loop \
-        [--policies exact along_1.5cm ...] [--orientations horizontal vertical standing] [--out FILE]
+        [--policies exact along_1.5cm ...] [--orientations horizontal vertical standing] [--out FILE] \
+        [--solver-iterations N --out OTHER_FILE]     # SIMPLER's scenes with N position iterations (its own: 25)
 
 SIMPLER's settings are those of every reference recording (``tests/data/simpler_traces.json``): env
 ``GraspSingleOpenedCokeCanInScene-v0`` with the orientation flag (``lr_switch`` horizontal, ``laid_vertically``
@@ -50,6 +51,24 @@ def make_env(orientation: str):
     return env
 
 
+def use_solver(settings: dict) -> None:
+    """Build every SIMPLER scene of this process with ``settings`` (attributes of SAPIEN 2's ``SceneConfig``) over
+    SIMPLER's own, through its envs' ``_get_default_scene_config`` hook (the one its subclasses override)."""
+    from mani_skill2_real2sim.envs.sapien_env import BaseEnv
+
+    simpler_config = BaseEnv._get_default_scene_config
+
+    def scene_config(self):
+        config = simpler_config(self)
+        for name, value in settings.items():
+            if not hasattr(config, name):
+                raise ValueError(f"SAPIEN's SceneConfig has no {name!r}")
+            setattr(config, name, value)
+        return config
+
+    BaseEnv._get_default_scene_config = scene_config
+
+
 def lower_table_to_0870(env) -> None:
     """SIMPLER's ``dummy_tabletop`` box has its top at 0.882 (and its code ignores ``scene_offset`` for it); every
     reference recording has it at 0.870, the ``scene_table_height`` of the real coke-can scene. Moving the static
@@ -88,8 +107,12 @@ def episode(env, policy: GraspPolicy, xy) -> dict:
     return run_episode(policy, reset, step)
 
 
-def record(policies, orientations, out: Path) -> dict:
+def record(policies, orientations, out: Path, solver: dict | None = None) -> dict:
     data = json.loads(out.read_text()) if out.exists() else {}
+    if data.get("episodes") and data.get("solver") != solver:  # one file, one setting
+        raise ValueError(f"{out} was recorded with solver settings {data.get('solver')}, not {solver}")
+    if solver:  # SIMPLER's scenes built with other settings (use_solver)
+        data["solver"] = solver
     data.setdefault("note", "SIMPLER's own env (ManiSkill2_real2sim ef7a4d4, SAPIEN 2.2.2), physics only, "
                             "table top 0.870; fidelity/policy_family.py closed loop on SIMPLER's 5x5 coke-can grid, 80 steps; "
                             "recorded by fidelity/simpler/closed_loop.py")
@@ -121,8 +144,22 @@ def main(argv=None) -> int:
     parser.add_argument("--policies", nargs="*", default=[p.name for p in FAMILY], choices=list(BY_NAME))
     parser.add_argument("--orientations", nargs="*", default=list(ORIENTATION_FLAGS), choices=list(ORIENTATION_FLAGS))
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="JSON file; existing (policy, orientation) kept")
+    parser.add_argument("--solver-iterations", type=int, default=None,
+                        help="build SIMPLER's scenes with this many position iterations instead of its 25")
     args = parser.parse_args(argv)
-    record(args.policies, args.orientations, args.out)
+    if args.solver_iterations is not None:
+        if args.solver_iterations < 1 or args.out == DEFAULT_OUT:
+            print("fidelity.simpler.closed_loop: --solver-iterations needs a value >= 1 and an --out of its own "
+                  "(the default file is SIMPLER's own settings)", file=sys.stderr)
+            return 2
+    solver = None if args.solver_iterations is None else {"solver_iterations": args.solver_iterations}
+    if solver:
+        use_solver(solver)
+    try:
+        record(args.policies, args.orientations, args.out, solver)
+    except ValueError as error:
+        print(f"fidelity.simpler.closed_loop: {error}", file=sys.stderr)
+        return 2
     return 0
 
 

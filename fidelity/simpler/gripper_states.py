@@ -11,7 +11,10 @@ request and runs this:
     MS2_REAL2SIM_ASSET_DIR=... PYTHONPATH=. SIMPLER_PYTHON -m fidelity.simpler.gripper_states REQUEST.json OUT.json
 
 ``REQUEST.json``: ``{"asset_root": DIR, "model_json": FILE, "episodes": [{"name", "actions", "xy", and either
-"orientation" (horizontal | vertical | standing) or "target" and "quat"}]}``.
+"orientation" (horizontal | vertical | standing) or "target" and "quat"}]}``, optionally ``"solver":
+{"solver_iterations": N, "solver_velocity_iterations": M}``: SIMPLER's scenes built with those instead of its 25 and 1
+(to measure how its engine's outcomes depend on them; SIMPLER's code is not changed, its env's scene-config hook is
+wrapped in this process).
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ import sys
 import numpy as np
 
 from fidelity.simpler import batch
-from fidelity.simpler.closed_loop import ROBOT_INIT, make_env as coke_can_env
+from fidelity.simpler.closed_loop import ROBOT_INIT, make_env as coke_can_env, use_solver
 from fidelity.simpler.ood_grasps import make_env as custom_object_env
 
 SIDES = ("left", "right")
@@ -74,6 +77,8 @@ def episode(env, request: dict) -> dict:
 
 def main(argv=None) -> int:
     def make(item, request):
+        if request.get("solver"):
+            use_solver(request["solver"])
         if "orientation" in item:
             return coke_can_env(item["orientation"])
         return custom_object_env(item["target"], request["asset_root"], request["model_json"])
