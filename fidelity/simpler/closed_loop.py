@@ -56,7 +56,8 @@ def use_solver(settings: dict) -> None:
     SIMPLER's own, through its envs' ``_get_default_scene_config`` hook (the one its subclasses override)."""
     from mani_skill2_real2sim.envs.sapien_env import BaseEnv
 
-    simpler_config = BaseEnv._get_default_scene_config
+    # SIMPLER's own hook, also when called again (each env of a harness run asks for the same settings)
+    simpler_config = getattr(BaseEnv._get_default_scene_config, "simpler_config", BaseEnv._get_default_scene_config)
 
     def scene_config(self):
         config = simpler_config(self)
@@ -66,6 +67,7 @@ def use_solver(settings: dict) -> None:
             setattr(config, name, value)
         return config
 
+    scene_config.simpler_config = simpler_config
     BaseEnv._get_default_scene_config = scene_config
 
 
