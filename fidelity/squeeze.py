@@ -224,8 +224,8 @@ def _record(parser, args) -> int:
               if value is not None}
     if any(value < 1 for value in solver.values()):
         parser.error("solver iterations must be at least 1")
-    if solver and args.out is None:
-        parser.error("--out is needed with other solver settings (the default recording is SIMPLER's own)")
+    if solver and (args.out is None or args.out.resolve() == REFERENCE):
+        parser.error("--out of its own is needed with other solver settings (the shipped recording is SIMPLER's own)")
     print(record(args.simpler_python, args.out, solver))
     return 0
 

@@ -79,3 +79,17 @@ def test_select_takes_every_kth_grid_position():
     grid = [e["xy"] for e in REFERENCE["episodes"] if e["policy"] == "exact" and e["orientation"] == "vertical"]
     assert [r["xy"] for r in rows] == grid[::3]
     assert len(closed_loop.select(REFERENCE["episodes"], ["exact"], ["vertical"], limit=2, every=3)) == 2
+
+
+@pytest.mark.parametrize("relative", [False, True])
+def test_simplers_side_at_other_solver_settings_refuses_the_shipped_recording(relative, capsys):
+    import os
+
+    from fidelity.simpler import closed_loop as simpler_side
+
+    out = os.path.relpath(simpler_side.DEFAULT_OUT) if relative else None
+    before = simpler_side.DEFAULT_OUT.read_bytes()
+    argv = ["--solver-iterations", "8"] + ([] if out is None else ["--out", out])
+    assert simpler_side.main(argv) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
+    assert simpler_side.DEFAULT_OUT.read_bytes() == before

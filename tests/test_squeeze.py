@@ -67,6 +67,7 @@ def test_recording_at_other_solver_settings_asks_simplers_side_for_them(tmp_path
 @pytest.mark.parametrize("argv", [
     ["record", "--simpler-python", "python", "--solver-iterations", "0", "--out", "x.json"],
     ["record", "--simpler-python", "python", "--solver-iterations", "100"],  # would overwrite SIMPLER's own recording
+    ["record", "--simpler-python", "python", "--solver-iterations", "100", "--out", str(squeeze.REFERENCE)],
     ["--solver-iterations", "0"],
 ])
 def test_bad_solver_settings_are_one_line_and_exit_status_2(argv, capsys):

@@ -150,7 +150,7 @@ def main(argv=None) -> int:
                         help="build SIMPLER's scenes with this many position iterations instead of its 25")
     args = parser.parse_args(argv)
     if args.solver_iterations is not None:
-        if args.solver_iterations < 1 or args.out == DEFAULT_OUT:
+        if args.solver_iterations < 1 or args.out.resolve() == DEFAULT_OUT:
             print("fidelity.simpler.closed_loop: --solver-iterations needs a value >= 1 and an --out of its own "
                   "(the default file is SIMPLER's own settings)", file=sys.stderr)
             return 2
