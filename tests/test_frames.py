@@ -13,8 +13,10 @@ from fidelity import frames
 from fidelity.frames import whole_frame_sha256
 
 REFERENCE = frames.load_reference()
-MIN_PSNR_DB = 40.0  # whole image; before SIMPLER's near plane and robot material: 17-27 dB late in the approach
-MAX_FOREGROUND_MEAN_ABS = 3.0  # grey levels, over robot and object pixels
+# whole image (the acceptance: 40 dB); measured 53.5 at worst, 42.1 with SAPIEN 3's own normals at the silhouettes,
+# 17-27 dB late in the approach before SIMPLER's near plane and robot material
+MIN_PSNR_DB = 50.0
+MAX_FOREGROUND_MEAN_ABS = 0.1  # grey levels, over robot and object pixels (the acceptance: 3; measured at most 0.014)
 
 
 def test_the_reference_covers_every_robot_texture_and_orientation():

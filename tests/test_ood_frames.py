@@ -13,10 +13,10 @@ from fidelity import ood_frames
 from fidelity.frames import whole_frame_sha256
 
 REFERENCE = ood_frames.load_reference()
-# measured 38.8 dB at worst (the arm across the view late in a lift: its silhouette's edge pixels), 50 dB typical
-MIN_PSNR_DB = 37.0
-MAX_FOREGROUND_MEAN_ABS = 1.0  # grey levels over robot and object pixels (measured at most 0.20)
-MAX_OBJECTS_MEAN_ABS = 0.5  # grey levels over the objects' pixels (measured at most 0.11)
+# measured 57.1 dB at worst (38.8 with SAPIEN 3's own normals at the silhouettes: the arm's outline late in a lift)
+MIN_PSNR_DB = 50.0
+MAX_FOREGROUND_MEAN_ABS = 0.1  # grey levels over robot and object pixels (measured at most 0.02)
+MAX_OBJECTS_MEAN_ABS = 0.1  # grey levels over the objects' pixels (measured at most 0.02)
 
 
 def test_the_reference_covers_every_target_setting_and_robot_texture():

@@ -21,6 +21,7 @@ from ..benchmark import assets, suites
 from .controllers import EEDeltaPoseAlignPlannerConfig, GripperDeltaTargetPlannerConfig
 from .handles import sapien_object
 from .robot_urdf import simulated_urdf
+from .shading import overhead_shader_config
 from .torsion import FingerTorsion
 
 CONTROL_MODE = "arm_pd_ee_delta_pose_align_interpolate_by_planner_gripper_pd_joint_target_delta_pos_interpolate_by_planner"
@@ -151,7 +152,7 @@ class GoogleRobotStatic(BaseAgent):
         return [CameraConfig(
             uid=CAMERA_UID, pose=sapien.Pose(q=[0.5, 0.5, -0.5, 0.5]), width=CAMERA_SIZE[0], height=CAMERA_SIZE[1],
             intrinsic=CAMERA_INTRINSIC, near=CAMERA_NEAR, far=CAMERA_FAR, mount=self.robot.links_map["link_camera"],
-            shader_pack="default",
+            shader_config=overhead_shader_config(),
         )]
 
     def _after_init(self):
