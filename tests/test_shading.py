@@ -33,7 +33,10 @@ def test_the_pack_is_the_installed_shaders_with_that_one_change(tmp_path):
     assert (pack / "gbuffer.frag").read_text() == shading.without_face_forward(FRAGMENT)
     assert (pack / "gbuffer.vert").read_text() == "vertex" and (pack.parent / "common" / "lights.glsl").is_file()
     assert (installed / "default" / "gbuffer.frag").read_text() == FRAGMENT  # SAPIEN's own files untouched
-    assert shading.simpler_shaded_pack(installed, tmp_path / "cache") == pack  # made once
+    shading._pack.cache_clear()  # as another process would: it finds the folder made before
+    (pack / "gbuffer.vert").write_text("kept")
+    assert shading.simpler_shaded_pack(installed, tmp_path / "cache") == pack
+    assert (pack / "gbuffer.vert").read_text() == "kept"  # made once, not again
     assert [p.name for p in (tmp_path / "cache" / "shaders").iterdir()] == [pack.parent.name]  # no staging left
 
 
@@ -41,6 +44,10 @@ def test_another_shader_source_gets_a_pack_of_its_own(tmp_path):
     first = shading.simpler_shaded_pack(_installed_like(tmp_path / "a"), tmp_path / "cache")
     second = shading.simpler_shaded_pack(_installed_like(tmp_path / "b", "// v2\n" + FRAGMENT), tmp_path / "cache")
     assert first != second and (second / "gbuffer.frag").read_text().startswith("// v2")
+    other = _installed_like(tmp_path / "c")
+    (other / "common" / "lights.glsl").write_text("other lights")  # the fragment shader the same, a file it includes not
+    third = shading.simpler_shaded_pack(other, tmp_path / "cache")
+    assert third not in (first, second) and (third.parent / "common" / "lights.glsl").read_text() == "other lights"
 
 
 def test_a_shader_without_the_statement_falls_back_to_sapiens_pack_with_a_warning(tmp_path, monkeypatch):

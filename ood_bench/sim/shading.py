@@ -15,6 +15,7 @@ import os
 import shutil
 import tempfile
 import warnings
+from functools import lru_cache
 from pathlib import Path
 
 from ..benchmark import paths
@@ -44,12 +45,23 @@ def without_face_forward(source: str) -> str:
     return "".join(kept)
 
 
+def shaders_digest(shaders: Path) -> str:
+    """Of every file under the shader folders (names and contents), so that another SAPIEN gets a pack of its own."""
+    digest = hashlib.sha256()
+    for path in sorted(p for p in shaders.rglob("*") if p.is_file()):
+        digest.update(path.relative_to(shaders).as_posix().encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
 def simpler_shaded_pack(shaders: Path | None = None, cache: Path | None = None) -> Path:
     """The folder of the pack (made once per installed shader source, atomically so that parallel workers agree)."""
-    shaders = shaders or installed_shaders()
+    return _pack(shaders or installed_shaders(), cache or paths.cache_dir())
+
+
+@lru_cache(maxsize=None)  # every env reconfiguration asks again
+def _pack(shaders: Path, cache: Path) -> Path:
     source = (shaders / BASE_PACK / FRAGMENT_SHADER).read_text()
-    digest = hashlib.sha256(source.encode()).hexdigest()[:16]
-    root = (cache or paths.cache_dir()) / "shaders" / f"simpler-shaded-{digest}"
+    root = cache / "shaders" / f"simpler-shaded-{shaders_digest(shaders)}"
     if not root.is_dir():
         root.parent.mkdir(parents=True, exist_ok=True)
         staging = Path(tempfile.mkdtemp(dir=root.parent, prefix=root.name + "."))
