@@ -56,8 +56,9 @@ def test_a_squeezed_can_gets_the_fingers_torsional_friction(monkeypatch):
         assert sorted({round(r[1], 3) for r in torsion_.radii.values()}) == [0.01, 0.1]  # SIMPLER's
         frames = {link.name.split("link_finger")[-1]: torsion_.body_frames[id(link)]
                   for link in torsion_.fingers.values()}
-        assert frames["_left"] == robot.SIMPLER_FINGER_BODY_FRAMES["link_finger_left"]  # SIMPLER's, not SAPIEN 3's
-        assert frames["_tip_left"] != frames["_left"]
+        assert np.array_equal(frames["_left"], robot.SIMPLER_FINGER_BODY_FRAMES["link_finger_left"])  # SIMPLER's
+        assert not np.allclose(frames["_tip_left"], frames["_left"])  # SAPIEN 3's
+        assert all(q.dtype == np.float64 for q in frames.values())
         can = rigid_body(env.unwrapped.target)
         policy, state = GraspPolicy("exact"), read_state(env)
         start_z = float(state["obj_p"][2])
@@ -141,6 +142,22 @@ def test_physx41_angle_keeps_the_patch_start_and_mixes_in_other_rotations():
     turned = quat_multiply(across, frame)
     rel = quat_multiply(quat_conjugate(identity), frame)
     assert torsion.physx41_torsion_angle(identity, turned, rel, [0, 0, 1]) == pytest.approx(0.1, abs=1e-9)
+
+
+def test_an_unturned_patch_reads_no_angle_from_float32_poses():
+    """SAPIEN's poses are float32: the body rotations are taken in float64, so a patch whose bodies have not turned
+    since it began reads an angle at rounding level (in float32 up to about 1e-7 rad, which moves closed-loop
+    outcomes through the stiff twist spring)."""
+    rng = np.random.default_rng(3)
+    worst = 0.0
+    for _ in range(200):
+        q_body, q_finger, local = (np.asarray(_about(rng.normal(size=3), rng.uniform(0, np.pi)), dtype=np.float32)
+                                   for _ in range(3))
+        body, finger = torsion.body_rotation(q_body, local), torsion.body_rotation(q_finger, local)
+        start = quat_multiply(quat_conjugate(body), finger)
+        normal = rng.normal(size=3)
+        worst = max(worst, abs(torsion.physx41_torsion_angle(body, finger, start, normal / np.linalg.norm(normal))))
+    assert worst < 1e-12
 
 
 @pytest.mark.slow

@@ -51,6 +51,17 @@ from .physx41 import CORRELATION_DISTANCE, SAME_NORMAL, STEP_FRACTION
 TWIST_DAMPING = 1e5
 
 
+def _wide(q) -> np.ndarray:
+    return np.asarray(q, dtype=np.float64)
+
+
+def body_rotation(pose_q, frame_q) -> np.ndarray:
+    """A body frame's world rotation, ``pose_q * frame_q`` [w, x, y, z], in float64. SAPIEN's poses are float32; in
+    float32 a patch that has not turned reads an angle of up to about 1e-7 rad, and the twist spring is stiff
+    enough that rounding of that size moves closed-loop outcomes (docs: fidelity page, fix 7)."""
+    return quat_multiply(_wide(pose_q), _wide(frame_q))
+
+
 def physx41_torsion_angle(q0, q1, relative_q, normal) -> float:
     """PhysX 4.1's torsion-row angle (its error is minus this): body 0's and body 1's world body-frame rotations
     ``q0``, ``q1``, their relative rotation when the patch began ``relative_q`` (``q0^* q1`` then) and the world
@@ -115,7 +126,7 @@ class FingerTorsion:
         self.fingers = {id(link): link for link in finger_links}
         frames = body_frames or {}
         # SAPIEN 3 prefixes a link's name with its scene and robot
-        self.body_frames = {id(link): tuple(next((q for name, q in frames.items() if link.name.endswith(name)),
+        self.body_frames = {id(link): _wide(next((q for name, q in frames.items() if link.name.endswith(name)),
                                                  link.cmass_local_pose.q)) for link in finger_links}
         self.dt = px_system.timestep
         self.stiffness = STEP_FRACTION / (1.0 - STEP_FRACTION) * TWIST_DAMPING / self.dt
@@ -169,8 +180,8 @@ class FingerTorsion:
         active = set()
         for finger, body, normal, centre, bound in self._pressed():
             key = (id(finger), id(body))
-            q_body = quat_multiply(body.entity_pose.q, body.cmass_local_pose.q)
-            q_finger = quat_multiply(finger.entity_pose.q, self.body_frames[id(finger)])
+            q_body = body_rotation(body.entity_pose.q, body.cmass_local_pose.q)
+            q_finger = body_rotation(finger.entity_pose.q, self.body_frames[id(finger)])
             r_body, r_finger = quat_to_matrix(q_body), quat_to_matrix(q_finger)
             patch = self.patches.get(key)
             if patch is not None:
