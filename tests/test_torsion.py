@@ -1,7 +1,10 @@
 """The fingers' torsional friction as SIMPLER's PhysX 4.1 applies it (ood_bench/sim/torsion.py)."""
 
+import math
+
 import numpy as np
 import pytest
+import sapien
 from sapien import physx
 
 from ood_bench.benchmark.rotations import quat_conjugate, quat_multiply
@@ -178,3 +181,42 @@ def test_off_by_default_the_fingers_keep_physx_radii():
         assert radii == {0.01, 0.1}
     finally:
         env.close()
+
+
+def _spring_turn(fraction: float, dt: float = 1 / 513) -> float:
+    """How far one physics step takes two free bodies towards a twist spring's target (a fraction of it): the
+    emulation's spring, with its damping and the stiffness ``torsion.twist_stiffness`` gives ``fraction``, at the
+    benchmark's 25 position and 1 velocity iterations."""
+    scene = sapien.Scene()
+    scene.set_timestep(dt)
+    scene.physx_system.config.gravity = [0.0, 0.0, 0.0]
+    bodies = []
+    for x in (0.0, 0.2):
+        builder = scene.create_actor_builder()
+        builder.add_box_collision(half_size=[0.03, 0.03, 0.06], density=500.0)
+        actor = builder.build(name=f"box{x}")
+        actor.set_pose(sapien.Pose([x, 0.0, 1.0]))
+        body = actor.find_component_by_type(physx.PhysxRigidDynamicComponent)
+        body.set_solver_position_iterations(25)
+        body.set_solver_velocity_iterations(1)
+        bodies.append(body)
+    parent, child = bodies
+    drive = physx.PhysxDriveComponent(child)
+    child.entity.add_component(drive)
+    drive.parent = parent
+    drive.set_pose_in_parent(sapien.Pose([0.1, 0.0, 0.0]))
+    drive.set_pose_in_child(sapien.Pose([-0.1, 0.0, 0.0]))
+    target = 0.01
+    drive.set_drive_target(sapien.Pose(q=[math.cos(target / 2), math.sin(target / 2), 0.0, 0.0]))
+    drive.set_drive_property_twist(torsion.twist_stiffness(dt, fraction), torsion.TWIST_DAMPING, force_limit=1e9)
+    scene.step()
+    w, x = (parent.entity_pose.inv() * child.entity_pose).q[:2]
+    return 2.0 * math.atan2(float(x), float(w)) / target
+
+
+def test_the_twist_spring_goes_about_two_thirds_of_the_way_in_a_step():
+    """The spring's stiffness (``TWIST_SPRING_FRACTION``) takes two free bodies 68% of the way to its target in one
+    physics step, the figure the docs give; PhysX 4.1's row, biased per substep, would reach it, as a spring with
+    ``fraction`` 0.99 does (the docs' fidelity page, fix 7: that spring loses most of the closed-loop agreement)."""
+    assert _spring_turn(torsion.TWIST_SPRING_FRACTION) == pytest.approx(0.68, abs=0.02)
+    assert _spring_turn(0.99) == pytest.approx(1.0, abs=0.005)

@@ -9,8 +9,8 @@ SAPIEN 3, so each finger contact with a free body that PhysX 4.1 would give one 
 here, as its TGS solver builds it for an articulation contact (``DyTGSContactPrep.cpp``):
 
 - the row constrains the relative angular velocity about the contact normal ``n`` (from the finger, PhysX's body 1,
-  into the object, body 0): ``(w_object - w_finger) . n``, driven to ``-0.8 / dt`` times its error, its impulse per
-  physics step bounded by ``mu N r`` (``N`` the patch's normal impulse, ``r`` PhysX's radius from the two shapes'
+  into the object, body 0): ``(w_object - w_finger) . n``, driven to ``-0.8`` times its error per TGS substep (the
+  physics step over the position iterations), its impulse per physics step bounded by ``mu N r`` (``N`` the patch's normal impulse, ``r`` PhysX's radius from the two shapes'
   radii and the penetration);
 - its error is *not* the twist about ``n``: PhysX 4.1 keeps the bodies' relative rotation from when the patch began
   (``relativeQuat``), takes the rotation since then in the finger's body frame (``deltaQ``), multiplies its vector
@@ -23,9 +23,9 @@ here, as its TGS solver builds it for an articulation contact (``DyTGSContactPre
 
 Here the row is a twist spring between the object and the finger link (a ``PhysxDriveComponent`` on the object whose
 parent is the finger): its frames are re-based every physics step so that their twist is zero, and its target is
-PhysX 4.1's angle, so the spring turns the object relative to the finger as PhysX 4.1's row does (its stiffness
-gives the fraction ``1 - exp(-0.8)`` of the error that the row's bias removes over one TGS step), bounded by
-``mu N r``. A patch begins where a finger touches a body and lasts, as in PhysX 4.1, while its normal stays within
+PhysX 4.1's angle, so the spring turns the object relative to the finger the way PhysX 4.1's row does, bounded by
+``mu N r``, but softer: PhysX 4.1's row reaches its target within a physics step, the spring about 68% of the way
+(``TWIST_SPRING_FRACTION``). A patch begins where a finger touches a body and lasts, as in PhysX 4.1, while its normal stays within
 ``PXC_SAME_NORMAL`` of where it began in both bodies; the drive goes with the contact. A PhysX joint between two
 bodies keeps a contact that exists when it is made and switches off new ones, so the drive is removed in the
 physics step after its contact ends. Not emulated: PhysX 4.1 also starts a patch over once any of its friction rows
@@ -45,10 +45,16 @@ from sapien import physx
 
 from ..benchmark.rotations import quat_conjugate, quat_multiply, quat_to_matrix
 from .contacts import as_patch
-from .physx41 import CORRELATION_DISTANCE, SAME_NORMAL, STEP_FRACTION
+from .physx41 import CORRELATION_DISTANCE, FRICTION_BIAS, SAME_NORMAL
 
 # the twist spring's damping (force mode): stiff enough that only its bound limits it
 TWIST_DAMPING = 1e5
+# the twist spring's stiffness, f / (1 - f) times TWIST_DAMPING / dt: with this f it turns the two bodies about 68%
+# of the way to its target in one physics step (tests/test_torsion.py). The value came from reading PhysX 4.1's bias
+# per physics step, and every figure of fix 7 was measured with it; PhysX 4.1 biases per substep and its row reaches
+# the target within the step, but a spring that does (f = 0.99) loses most of the closed-loop agreement (docs:
+# fidelity page, fix 7, "How stiff the row is"): the softness stands in for what of PhysX 4.1's row is not emulated
+TWIST_SPRING_FRACTION = 1.0 - math.exp(-FRICTION_BIAS)
 
 
 def _wide(q) -> np.ndarray:
@@ -98,6 +104,11 @@ def normal_frame(normal: np.ndarray, point: np.ndarray) -> sapien.Pose:
     return sapien.Pose(m)
 
 
+def twist_stiffness(dt: float, fraction: float = TWIST_SPRING_FRACTION) -> float:
+    """The twist spring's stiffness for a physics step ``dt`` (``TWIST_SPRING_FRACTION``)."""
+    return fraction / (1.0 - fraction) * TWIST_DAMPING / dt
+
+
 def torsional_radius(radius: float, min_radius: float, penetration: float) -> float:
     """PhysX's patch radius for torsional friction: ``max(min_radius, sqrt(penetration * radius))``."""
     return max(min_radius, float(np.sqrt(max(penetration, 0.0) * radius)))
@@ -129,7 +140,7 @@ class FingerTorsion:
         self.body_frames = {id(link): _wide(next((q for name, q in frames.items() if link.name.endswith(name)),
                                                  link.cmass_local_pose.q)) for link in finger_links}
         self.dt = px_system.timestep
-        self.stiffness = STEP_FRACTION / (1.0 - STEP_FRACTION) * TWIST_DAMPING / self.dt
+        self.stiffness = twist_stiffness(self.dt)
         self.drives: dict[tuple[int, int], physx.PhysxDriveComponent] = {}
         # (finger, body) -> the patch's relative rotation q_body^* q_finger and its normal in each body frame
         self.patches: dict[tuple[int, int], tuple[tuple, np.ndarray, np.ndarray]] = {}
