@@ -1,8 +1,10 @@
 """``ood-bench probe``: the depth probe of ReVLA's Fig. 3 on the benchmark's own scenes (docs: ReVLA).
 
-    ood-bench probe render --data DIR [--episodes-per-suite K] [--steps 0 3 6 9]     (the simulator's .venv)
-    ood-bench probe depth --data DIR --out DIR (--policy NAME | --encoder ID_OR_PATH) [--backbone dino|siglip]
-                          [--head linear|dpt]                                         (the encoder's environment)
+```text
+ood-bench probe render --data DIR [--episodes-per-suite K] [--steps 0 3 6 9]     (the simulator's .venv)
+ood-bench probe depth --data DIR --out DIR (--policy NAME | --encoder ID_OR_PATH) [--backbone dino|siglip]
+                      [--head linear|dpt]                                         (the encoder's environment)
+```
 """
 
 from __future__ import annotations
