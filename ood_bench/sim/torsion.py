@@ -10,8 +10,8 @@ here, as its TGS solver builds it for an articulation contact (``DyTGSContactPre
 
 - the row constrains the relative angular velocity about the contact normal ``n`` (from the finger, PhysX's body 1,
   into the object, body 0): ``(w_object - w_finger) . n``, driven to ``-0.8`` times its error per TGS substep (the
-  physics step over the position iterations), its impulse per physics step bounded by ``mu N r`` (``N`` the patch's normal impulse, ``r`` PhysX's radius from the two shapes'
-  radii and the penetration);
+  physics step over the position iterations), its impulse per physics step bounded by ``mu N r`` (``N`` the
+  patch's normal impulse, ``r`` PhysX's radius from the two shapes' radii and the penetration);
 - its error is *not* the twist about ``n``: PhysX 4.1 keeps the bodies' relative rotation from when the patch began
   (``relativeQuat``), takes the rotation since then in the finger's body frame (``deltaQ``), multiplies its vector
   part component-wise with the world normal and takes ``atan(sum(dq_i n_i^2) / dq_w)``. That is the twist for an
@@ -25,11 +25,11 @@ Here the row is a twist spring between the object and the finger link (a ``Physx
 parent is the finger): its frames are re-based every physics step so that their twist is zero, and its target is
 PhysX 4.1's angle, so the spring turns the object relative to the finger the way PhysX 4.1's row does, bounded by
 ``mu N r``, but softer: PhysX 4.1's row reaches its target within a physics step, the spring about 68% of the way
-(``TWIST_SPRING_FRACTION``). A patch begins where a finger touches a body and lasts, as in PhysX 4.1, while its normal stays within
-``PXC_SAME_NORMAL`` of where it began in both bodies; the drive goes with the contact. A PhysX joint between two
-bodies keeps a contact that exists when it is made and switches off new ones, so the drive is removed in the
-physics step after its contact ends. Not emulated: PhysX 4.1 also starts a patch over once any of its friction rows
-clamps, which SAPIEN 3 does not report.
+(``TWIST_SPRING_FRACTION``). A patch begins where a finger touches a body and lasts, as in PhysX 4.1, while its
+normal stays within ``PXC_SAME_NORMAL`` of where it began in both bodies; the drive goes with the contact. A PhysX
+joint between two bodies keeps a contact that exists when it is made and switches off new ones, so the drive is
+removed in the physics step after its contact ends. Not emulated: PhysX 4.1 also starts a patch over once any of its
+friction rows clamps, which SAPIEN 3 does not report.
 
 The finger shapes keep no PhysX torsional radius of their own (``FingerTorsion.take_radii``), so a patch that happens
 to have one anchor here is not given the friction twice.
