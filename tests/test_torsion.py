@@ -38,8 +38,9 @@ def test_normal_frame_twists_about_the_normal(normal):
 @pytest.mark.slow
 def test_a_squeezed_can_gets_the_fingers_torsional_friction(monkeypatch):
     """Grasping a lying can, each finger contact with it gets a twist spring to that finger, bounded by mu N r (N s
-    m per physics step), while the contact itself stays (a PhysX joint keeps the contact it was made on); the finger
-    shapes keep SIMPLER's radii for it and none for PhysX; a spring whose contact ended is gone."""
+    m per physics step), hung from the finger's holder (a shapeless body that follows the finger), while the contact
+    itself stays; the finger shapes keep SIMPLER's radii for it and none for PhysX; a spring whose contact ended is
+    gone."""
     from ood_bench.benchmark.episode import coke_can_episode
     from ood_bench.sim.env import PickEnv
     from fidelity.closed_loop import read_state
@@ -81,7 +82,11 @@ def test_a_squeezed_can_gets_the_fingers_torsional_friction(monkeypatch):
         assert keys <= set(torsion_.drives) and set(torsion_.drives) == set(torsion_.patches)
         for finger, body, *_ in pressed:
             drive = torsion_.drives[(id(finger), id(body))]
-            assert drive.parent is finger and drive.entity is body.entity
+            holder = torsion_.holders[id(finger)]
+            assert drive.parent is holder and drive.entity is body.entity
+            assert not holder.get_collision_shapes()
+            gap = finger.entity_pose.inv() * holder.entity_pose
+            assert np.linalg.norm(gap.p) < 1e-4 and abs(float(gap.q[0])) > math.cos(0.005)  # it follows the finger
             stiffness, damping, limit, _ = drive.get_drive_property_twist()
             assert stiffness > 0.0 and damping > 0.0 and 0.0 < limit < 1.0
         env.step(np.array([0, 0, 0, 0, 0, 0, -1.0]))  # open: the contacts end, and their springs go
@@ -112,6 +117,47 @@ def test_with_the_torsion_row_off_centre_grasps_fail_where_simplers_do(monkeypat
         held[on] = [e["success"] for e in closed_loop.run_here(reference)]
     assert held[False] == [True, True, True]
     assert held[True].count(False) >= 2
+
+
+def _slide_into_a_wall(joined) -> float:
+    """Where a box sliding on the floor at 6 m/s without friction ends up (x) after 2 s, the floor and a wall at
+    x = 0.55 two shapes of one kinematic body, with ``joined(box, that body)`` applied once the box rests on the floor
+    (at the wall the box's centre is at x = 0.5)."""
+    scene = sapien.Scene()
+    scene.set_timestep(1 / 500)
+    slippery = physx.PhysxMaterial(0.0, 0.0, 0.0)
+    builder = scene.create_actor_builder()
+    builder.add_box_collision(sapien.Pose([0.0, 0.0, -0.1]), half_size=[2.0, 2.0, 0.1], material=slippery)
+    builder.add_box_collision(sapien.Pose([0.6, 0.0, 0.2]), half_size=[0.05, 1.0, 0.2], material=slippery)
+    builder.set_physx_body_type("kinematic")
+    ground = builder.build(name="floor_and_wall").find_component_by_type(physx.PhysxRigidDynamicComponent)
+    builder = scene.create_actor_builder()
+    builder.add_box_collision(half_size=[0.05] * 3, material=slippery)
+    box_actor = builder.build(name="box")
+    box_actor.set_pose(sapien.Pose([0.0, 0.0, 0.05]))
+    box = box_actor.find_component_by_type(physx.PhysxRigidDynamicComponent)
+    for _ in range(100):
+        scene.step()
+    joined(box, ground)
+    box.set_linear_velocity([6.0, 0.0, 0.0])
+    for _ in range(1000):
+        scene.step()
+    return float(box.entity_pose.p[0])
+
+
+def _drive(box, parent):
+    drive = physx.PhysxDriveComponent(box)
+    box.entity.add_component(drive)
+    drive.parent = parent
+
+
+def test_a_joint_switches_off_new_contacts_and_a_spring_on_a_holder_does_not():
+    """Why the springs hang from a holder: a PhysX joint between two bodies keeps the contact that touches when it
+    is made (the box stays on the floor) but switches off a new one (it passes through the wall, another shape of
+    the same body); joined to a holder of that body instead, the box stops at the wall."""
+    assert _slide_into_a_wall(lambda box, ground: None) < 0.51
+    assert _slide_into_a_wall(lambda box, ground: _drive(box, ground)) > 2.0
+    assert _slide_into_a_wall(lambda box, ground: _drive(box, torsion.make_holder(ground))) < 0.51
 
 
 def _about(axis, angle):

@@ -21,15 +21,18 @@ here, as its TGS solver builds it for an articulation contact (``DyTGSContactPre
   can turns 36 degrees about its axis in the control step of the first touch, 66 by the next) where without the
   torsional radius SIMPLER's env holds it as this env did (docs: fidelity page, fix 7).
 
-Here the row is a twist spring between the object and the finger link (a ``PhysxDriveComponent`` on the object whose
-parent is the finger): its frames are re-based every physics step so that their twist is zero, and its target is
-PhysX 4.1's angle, so the spring turns the object relative to the finger the way PhysX 4.1's row does, bounded by
-``mu N r``, but softer: PhysX 4.1's row reaches its target within a physics step, the spring about 68% of the way
+Here the row is a twist spring between the object and the finger link (a ``PhysxDriveComponent`` on the object):
+its frames are re-based every physics step so that their twist is zero, and its target is PhysX 4.1's angle, so the
+spring turns the object relative to the finger the way PhysX 4.1's row does, bounded by ``mu N r``, but softer:
+PhysX 4.1's row reaches its target within a physics step, the spring about 68% of the way
 (``TWIST_SPRING_FRACTION``). A patch begins where a finger touches a body and lasts, as in PhysX 4.1, while its
-normal stays within ``PXC_SAME_NORMAL`` of where it began in both bodies; the drive goes with the contact. A PhysX
-joint between two bodies keeps a contact that exists when it is made and switches off new ones, so the drive is
-removed in the physics step after its contact ends. Not emulated: PhysX 4.1 also starts a patch over once any of its
-friction rows clamps, which SAPIEN 3 does not report.
+normal stays within ``PXC_SAME_NORMAL`` of where it began in both bodies; the spring is removed in the physics step
+after its contact ends. The spring's parent is not the finger link itself but the link's *holder*, a body with no
+collision shape locked to the link (``make_holder``): a PhysX joint switches off every contact between the two
+bodies it joins but for a shape pair that already touches, so a spring joined to the finger would let the finger
+pass through the other hulls of an object made of several (the mustard bottle has 3, the tomato soup can 4).
+Not emulated: PhysX 4.1 also starts a patch over once any of its friction rows clamps, which SAPIEN 3 does not
+report.
 
 The finger shapes keep no PhysX torsional radius of their own (``FingerTorsion.take_radii``), so a patch that happens
 to have one anchor here is not given the friction twice.
@@ -55,6 +58,15 @@ TWIST_DAMPING = 1e5
 # the target within the step, but a spring that does (f = 0.99) loses most of the closed-loop agreement (docs:
 # fidelity page, fix 7, "How stiff the row is"): the softness stands in for what of PhysX 4.1's row is not emulated
 TWIST_SPRING_FRACTION = 1.0 - math.exp(-FRICTION_BIAS)
+# a finger link's holder: light next to the arm behind the finger, and with enough inertia that the spring turns
+# the object rather than the holder within the solver's iterations (the lock passes the rest on to the finger): with
+# 1e-4 kg m^2 and more the off-centre standing grasp comes out as with the spring joined to the finger itself, with
+# 1e-5 it does not (docs: fidelity page, fix 7)
+HOLDER_MASS = 1e-3
+HOLDER_INERTIA = 1e-4
+# the lock's rotation drive (force mode): the holder turns with its link, to a few milliradians under the springs
+HOLDER_LOCK_STIFFNESS = 1e6
+HOLDER_LOCK_DAMPING = 1e4
 
 
 def _wide(q) -> np.ndarray:
@@ -123,6 +135,27 @@ def single_anchor(points: np.ndarray) -> bool:
     return bool((gaps * gaps).sum(axis=-1).max() <= CORRELATION_DISTANCE ** 2)
 
 
+def make_holder(link) -> physx.PhysxRigidDynamicComponent:
+    """A body with no collision shape, locked to ``link`` where it stands now (its position on all three axes, its
+    rotation by a stiff drive) and added to the link's scene, without gravity."""
+    entity = sapien.Entity()
+    entity.name = f"{link.name}_torsion_holder"
+    holder = physx.PhysxRigidDynamicComponent()
+    entity.add_component(holder)
+    entity.set_pose(link.entity_pose)
+    link.entity.scene.add_entity(entity)
+    holder.set_mass(HOLDER_MASS)
+    holder.set_inertia([HOLDER_INERTIA] * 3)
+    holder.set_disable_gravity(True)
+    lock = physx.PhysxDriveComponent(holder)
+    entity.add_component(lock)
+    lock.parent = link
+    for axis in ("x", "y", "z"):
+        getattr(lock, f"set_limit_{axis}")(0.0, 0.0)  # locked
+    lock.set_drive_property_slerp(HOLDER_LOCK_STIFFNESS, HOLDER_LOCK_DAMPING)
+    return holder
+
+
 class FingerTorsion:
     """The fingers' torsional friction, refreshed before every physics step (``update``).
 
@@ -142,6 +175,7 @@ class FingerTorsion:
         self.dt = px_system.timestep
         self.stiffness = twist_stiffness(self.dt)
         self.drives: dict[tuple[int, int], physx.PhysxDriveComponent] = {}
+        self.holders: dict[int, physx.PhysxRigidDynamicComponent] = {}  # by finger link, made at its first contact
         # (finger, body) -> the patch's relative rotation q_body^* q_finger and its normal in each body frame
         self.patches: dict[tuple[int, int], tuple[tuple, np.ndarray, np.ndarray]] = {}
 
@@ -203,14 +237,17 @@ class FingerTorsion:
             if patch is None:
                 patch = self.patches[key] = (quat_multiply(quat_conjugate(q_body), q_finger), r_body.T @ normal,
                                              r_finger.T @ normal)
+            holder = self.holders.get(id(finger))
+            if holder is None:
+                holder = self.holders[id(finger)] = make_holder(finger)
             drive = self.drives.get(key)
             if drive is None:
                 drive = self.drives[key] = physx.PhysxDriveComponent(body)
                 body.entity.add_component(drive)
-                drive.parent = finger
+                drive.parent = holder
             angle = physx41_torsion_angle(q_body, q_finger, patch[0], normal)
             frame = normal_frame(normal, centre)
-            drive.set_pose_in_parent(finger.entity_pose.inv() * frame)
+            drive.set_pose_in_parent(holder.entity_pose.inv() * frame)
             drive.set_pose_in_child(body.entity_pose.inv() * frame)
             drive.set_drive_target(sapien.Pose(q=[math.cos(angle / 2.0), math.sin(angle / 2.0), 0.0, 0.0]))
             drive.set_drive_property_twist(self.stiffness, TWIST_DAMPING, force_limit=bound)
