@@ -119,10 +119,10 @@ def test_with_the_torsion_row_off_centre_grasps_fail_where_simplers_do(monkeypat
     assert held[True].count(False) >= 2
 
 
-def _slide_into_a_wall(joined) -> float:
-    """Where a box sliding on the floor at 6 m/s without friction ends up (x) after 2 s, the floor and a wall at
-    x = 0.55 two shapes of one kinematic body, with ``joined(box, that body)`` applied once the box rests on the floor
-    (at the wall the box's centre is at x = 0.5)."""
+def _slide_into_a_wall(joined) -> tuple[float, float]:
+    """A box sliding on the floor at 6 m/s without friction, the floor and a wall at x = 0.55 two shapes of one
+    kinematic body, with ``joined(box, that body)`` applied once the box rests on the floor: its height 0.07 s later,
+    short of the wall (on the floor 0.05), and where it ends up (x) after 2 s (at the wall 0.5)."""
     scene = sapien.Scene()
     scene.set_timestep(1 / 500)
     slippery = physx.PhysxMaterial(0.0, 0.0, 0.0)
@@ -140,9 +140,12 @@ def _slide_into_a_wall(joined) -> float:
         scene.step()
     joined(box, ground)
     box.set_linear_velocity([6.0, 0.0, 0.0])
-    for _ in range(1000):
+    for _ in range(35):
         scene.step()
-    return float(box.entity_pose.p[0])
+    height = float(box.entity_pose.p[2])
+    for _ in range(965):
+        scene.step()
+    return height, float(box.entity_pose.p[0])
 
 
 def _drive(box, parent):
@@ -155,9 +158,12 @@ def test_a_joint_switches_off_new_contacts_and_a_spring_on_a_holder_does_not():
     """Why the springs hang from a holder: a PhysX joint between two bodies keeps the contact that touches when it
     is made (the box stays on the floor) but switches off a new one (it passes through the wall, another shape of
     the same body); joined to a holder of that body instead, the box stops at the wall."""
-    assert _slide_into_a_wall(lambda box, ground: None) < 0.51
-    assert _slide_into_a_wall(lambda box, ground: _drive(box, ground)) > 2.0
-    assert _slide_into_a_wall(lambda box, ground: _drive(box, torsion.make_holder(ground))) < 0.51
+    height, x = _slide_into_a_wall(lambda box, ground: None)
+    assert height == pytest.approx(0.05, abs=1e-3) and x < 0.51
+    height, x = _slide_into_a_wall(lambda box, ground: _drive(box, ground))
+    assert height == pytest.approx(0.05, abs=1e-3) and x > 2.0
+    height, x = _slide_into_a_wall(lambda box, ground: _drive(box, torsion.make_holder(ground)))
+    assert height == pytest.approx(0.05, abs=1e-3) and x < 0.51
 
 
 def _about(axis, angle):
